@@ -89,8 +89,8 @@ def _integrate_fixed(rhs, args, y0, t1, h):
     n = y0.size
     _, y_end, status, _ = rk.integrate(
         rhs, no_jvp, no_events, no_event_grad, no_on_event, args, 0.0, t1, y0,
-        np.zeros(1, np.int64), np.empty((n, 0)), 1.0, np.full(n, 1e6), h, h, 10**7,
-        np.empty(0), np.empty((0, n)), np.empty((0, 1), np.int64), np.zeros(0, np.int64),
+        np.zeros(1, np.int64), np.empty((n, 0)),
+        rk.step_control("dp5", 1.0, 1e6, n, h0=h, hmax=h, max_steps=10**7), np.empty(0), np.empty((0, n)), np.empty((0, 1), np.int64), np.zeros(0, np.int64),
         np.zeros(0, np.bool_), np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64), cnt)
     assert status == rk.STATUS_OK
     assert cnt[rk.C_NREJECT] == 0
@@ -144,8 +144,8 @@ def test_event_location_against_closed_form_crossings():
     cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
     _, y_end, status, n_log = rk.integrate(
         deadzone_rhs, no_jvp, deadzone_events, deadzone_grad, deadzone_on_event, args,
-        0.0, t_end, np.array([b + A, 0.0]), mode, np.empty((2, 0)), 1e-12, np.full(2, 1e-14),
-        0.0, 0.0, 10**7, np.empty(0), np.empty((0, 2)), np.empty((0, 1), np.int64),
+        0.0, t_end, np.array([b + A, 0.0]), mode, np.empty((2, 0)),
+        rk.step_control("dp5", 1e-12, 1e-14, 2, max_steps=10**7), np.empty(0), np.empty((0, 2)), np.empty((0, 1), np.int64),
         np.zeros(2, np.int64), np.zeros(2, np.bool_), ev_t, ev_i, ev_s, cnt)
     assert status == rk.STATUS_OK
     assert n_log == exact.size

@@ -132,12 +132,12 @@ def test_event_location_against_closed_form_crossings():
         ev_i = np.empty(64, np.int64)
         ev_s = np.empty(64, np.int64)
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
-        _, _, status, n_log = dop853.integrate_dop853(
+        _, _, status, n_log = rk.integrate(
             osc_rhs, no_jvp, osc_events, osc_event_grad, no_on_event, np.array([W, ZETA, level]),
-            0.0, t_end, np.array([1.0, 0.0]), np.zeros(1, np.int64), np.empty((2, 0)), 1e-12,
-            np.full(2, 1e-14), 0.0, 0.0, 10**7, np.empty(0), np.empty((0, 2)),
-            np.empty((0, 1), np.int64), np.full(1, direction, np.int64), np.zeros(1, np.bool_),
-            ev_t, ev_i, ev_s, cnt, False)
+            0.0, t_end, np.array([1.0, 0.0]), np.zeros(1, np.int64), np.empty((2, 0)),
+            rk.step_control("dop853", 1e-12, 1e-14, 2, max_steps=10**7), np.empty(0),
+            np.empty((0, 2)), np.empty((0, 1), np.int64), np.full(1, direction, np.int64),
+            np.zeros(1, np.bool_), ev_t, ev_i, ev_s, cnt)
         assert status == rk.STATUS_OK
         keep = sign_exact > 0 if direction else np.ones(exact.size, bool)
         assert n_log == keep.sum()

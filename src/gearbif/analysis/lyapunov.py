@@ -57,11 +57,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..integrate.flow import STATUS_TEXT, default_atol, initial_mode
+from ..integrate.flow import (STATUS_TEXT, check_method, default_atol, divergence_bound,
+                              initial_mode)
 from ..integrate.simulate import as_model, initial_kernel_state
+from ..kernels import codes as rk
 from ..kernels import gear as gk
-from ..kernels import rk
-from ..kernels.lyapunov import benettin_qr, benettin_qr_gear
+from ..kernels.codes import step_control
+from ..kernels.gear_integrate import benettin_qr_gear
+from ..kernels.lyapunov import benettin_qr
 from ..kernels.noop import no_event_grad, no_events, no_on_event
 from ..model.case import CaseError
 
@@ -222,19 +225,16 @@ def _check_common(n, m, n_chunks, chunk, discard, transient):
         raise CaseError(f"lyapunov.transient: must be a non-negative number, got {transient}")
 
 
-def _run(kernel, head, y0, t0, transient, mode, Q, chunk, n_chunks, discard, rtol, atol,
-         max_steps, ev_dir, time_scale, time_unit, forcing_period, n_batches, cnt, wall,
-         var_error):
+def _run(kernel, head, y0, t0, transient, mode, Q, chunk, n_chunks, discard, ctrl, ev_dir,
+         time_scale, time_unit, forcing_period, n_batches, cnt, wall):
     """Call a Benettin kernel (``kernel(*head, t0, transient, ...)``) and wrap the result."""
     n, m = Q.shape
-    atol_vec = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=float), (n,)))
     total = discard + n_chunks
     y_end = np.empty(n)
     log_r = np.zeros((total, m))
     hist = np.zeros((total, m))
     t_end, code, done = kernel(*head, float(t0), float(transient), y0, mode, Q, float(chunk),
-                               total, discard, float(rtol), atol_vec, int(max_steps), ev_dir,
-                               y_end, log_r, hist, cnt, bool(var_error))
+                               total, discard, ctrl, ev_dir, y_end, log_r, hist, cnt)
     if code < 0:
         text = STATUS_TEXT.get(code, f"status {code}")
         status = f"transient: {text}" if done < 0 else text
@@ -251,7 +251,8 @@ def lyapunov_spectrum(system: JitSystem, y0, args, *, m: int | None = None, t0: 
                       discard_chunks: int = 0, rtol: float = 1e-9, atol=1e-12, mode0=None,
                       Q0=None, seed=0, time_scale: float = 1.0, time_unit: str = "1",
                       forcing_period: float | None = None, n_batches: int = 20,
-                      max_steps: int = 10_000_000, var_error: bool = False) -> LyapunovResult:
+                      max_steps: int = 10_000_000, var_error: bool = False,
+                      method: str = "dop853") -> LyapunovResult:
     """The m largest Lyapunov exponents of a jitted system (Benettin / QR).
 
     Parameters
@@ -278,11 +279,13 @@ def lyapunov_spectrum(system: JitSystem, y0, args, *, m: int | None = None, t0: 
     n_batches : batches of the error estimate.
     var_error : include the tangent vectors in the step-size control (slower; more
         accurate strongly contracting directions and trace identity).
+    method : ``"dop853"`` or ``"dp5"``, the integrator of :func:`gearbif.kernels.rk.integrate`.
 
     Returns
     -------
     LyapunovResult
     """
+    check_method(method)
     y0 = np.ascontiguousarray(y0, dtype=float)
     n = y0.shape[0]
     m = n if m is None else int(m)
@@ -304,9 +307,10 @@ def lyapunov_spectrum(system: JitSystem, y0, args, *, m: int | None = None, t0: 
     if ev_dir.shape != (nev,):
         raise CaseError(f"lyapunov.event_direction: expected {nev} values, got {ev_dir.shape}")
     head = (system.rhs, system.jvp, events, event_grad, on_event, args)
+    ctrl = step_control(method, rtol, atol, n, max_steps=max_steps, var_error=var_error)
     return _run(benettin_qr, head, y0, t0, transient, mode, Q, chunk, int(n_chunks),
-                int(discard_chunks), rtol, atol, max_steps, ev_dir, time_scale, time_unit,
-                forcing_period, n_batches, cnt, wall, var_error)
+                int(discard_chunks), ctrl, ev_dir, time_scale, time_unit, forcing_period,
+                n_batches, cnt, wall)
 
 
 def _make_result(log_r, hist, chunk, transient, scale, unit, forcing_period, y_end, t_end,
@@ -337,7 +341,8 @@ def gear_lyapunov(case_or_model, mesh_frequency_hz: float, *, torque: float | No
                   m: int | None = None, transient_periods: int = 500, periods: int = 200,
                   align_periods: int = 10, rtol: float = 1e-8, atol: float | None = None,
                   initial_state=None, seed=0, n_batches: int = 20,
-                  max_steps: int = 100_000_000, var_error: bool = False) -> LyapunovResult:
+                  max_steps: int = 100_000_000, var_error: bool = False,
+                  method: str = "dop853") -> LyapunovResult:
     """Lyapunov exponents [1/s] of the gear model at one mesh frequency.
 
     The kernel state starts at ``initial_state`` (default: the static equilibrium,
@@ -347,7 +352,8 @@ def gear_lyapunov(case_or_model, mesh_frequency_hz: float, *, torque: float | No
     state and ``m`` tangent vectors (default: all 2n) for ``align_periods``
     periods (frame alignment, not averaged) plus ``periods`` averaged periods,
     re-orthonormalised once per mesh period. Contact events and saltation are
-    handled as in simulation (:func:`gearbif.kernels.lyapunov.benettin_qr_gear`).
+    handled as in simulation (:func:`gearbif.kernels.gear_integrate.benettin_qr_gear`),
+    with the same integrator (``method``, as :class:`gearbif.SimulationOptions`).
     Exponents are lambda_phys = f_m lambda_tau [1/s]; ``per_period`` gives
     lambda T_m. With m = 2n the sum equals the time average of tr J, see
     :func:`gear_damping_trace`.
@@ -361,7 +367,9 @@ def gear_lyapunov(case_or_model, mesh_frequency_hz: float, *, torque: float | No
     seed : seed of the random start frame.
     var_error : include the tangent vectors in the step-size control (see
         :func:`lyapunov_spectrum`).
+    method : ``"dop853"`` (default, as a simulation) or ``"dp5"``.
     """
+    check_method(method)
     model = as_model(case_or_model)
     f = float(mesh_frequency_hz)
     T = model.case.sun_torque if torque is None else float(torque)
@@ -380,9 +388,10 @@ def gear_lyapunov(case_or_model, mesh_frequency_hz: float, *, torque: float | No
     mode = initial_mode(model, args, 0.0, y0)
     Q = _orthonormal_start(n2, m, seed)
     ev_dir = np.zeros(2 * model.n_mesh, dtype=np.int64)
+    ctrl = step_control(method, rtol, atol, n2, max_steps=max_steps,
+                        y_bound=divergence_bound(model), var_error=var_error)
     return _run(benettin_qr_gear, (args,), y0, 0.0, float(transient_periods), mode, Q, 1.0,
-                int(periods), int(align_periods), rtol, atol, max_steps, ev_dir, f, "s", 1.0,
-                n_batches, cnt, wall, var_error)
+                int(periods), int(align_periods), ctrl, ev_dir, f, "s", 1.0, n_batches, cnt, wall)
 
 
 def gear_damping_trace(model, torque: float | None = None, contact_fraction=None) -> float:

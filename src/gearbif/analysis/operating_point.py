@@ -121,7 +121,8 @@ def classify_operating_point(case, mesh_frequency_hz: float, *, torque: float | 
     imb = None
     if sim.success and lyapunov_periods > 0:
         lyap = gear_lyapunov(model, mesh_frequency_hz, torque=T, m=1, transient_periods=0,
-                             periods=int(lyapunov_periods), rtol=opts.rtol, initial_state=sim)
+                             periods=int(lyapunov_periods), rtol=opts.rtol, initial_state=sim,
+                             method=opts.method)
         counters["lyapunov"] = dict(lyap.counters)
     if sim.success:
         imb = imbalance(sim, model)

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels import codes as rk
 from ..kernels import gear as gk
-from ..kernels import rk
-from ..kernels.gear_integrate import integrate_gear, integrate_gear_dop853
+from ..kernels.codes import METHOD_CODES, step_control
+from ..kernels.gear_integrate import integrate_gear
 
 STATUS_TEXT = {
     rk.STATUS_OK: "ok",
@@ -22,10 +23,16 @@ STATUS_TEXT = {
     rk.STATUS_STEP_TOO_SMALL: "step size became too small",
     rk.STATUS_EVENT_OVERFLOW: "event log overflow",
     rk.STATUS_NONFINITE: "non-finite state (the solution diverged)",
+    rk.STATUS_DIVERGED: "diverged: the state grew beyond the model's bound",
 }
 
 #: kernel integrators by method name (``gear_flow(..., method=...)``)
-KERNEL_METHODS = ("dp5", "dop853")
+KERNEL_METHODS = tuple(METHOD_CODES)
+
+#: a gear state beyond this many times the model's length scale (static mesh
+#: deflection plus the largest half backlash) has diverged: no gear survives
+#: deflections of metres (the bound is ~10 m for the paper's cases)
+DIVERGENCE_FACTOR = 1e6
 
 
 def check_method(method: str) -> str:
@@ -84,6 +91,16 @@ def default_atol(model, rtol: float, factor: float = 1e-2) -> float:
     return factor * rtol * static_deflection(model)
 
 
+def divergence_bound(model) -> float:
+    """Largest |entry| of a gear kernel state that is not a divergence [m, m per mesh cycle].
+
+    ``DIVERGENCE_FACTOR`` times the static mesh deflection plus the largest
+    half backlash; beyond it a run ends with status ``diverged``.
+    """
+    b = float(np.max(model.arrays.b)) if model.arrays.b.size else 0.0
+    return DIVERGENCE_FACTOR * (static_deflection(model) + b)
+
+
 def initial_mode(model, args, tau0: float, y0: np.ndarray) -> np.ndarray:
     """Contact state of every mesh at (tau0, y0)."""
     mode = np.empty(model.n_mesh, dtype=np.int64)
@@ -107,11 +124,13 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
     tau_out : (k,) sample times, or None.
     var_error : include V in the step-size control (accurate monodromies even
         where the state alone would allow long steps).
-    method : ``"dp5"`` (Dormand-Prince 5(4), :func:`gearbif.kernels.rk.integrate`) or
-        ``"dop853"`` (Dormand-Prince 8(5,3), :func:`gearbif.kernels.dop853.integrate_dop853`,
-        the default: 3-4x fewer evaluations at tight tolerances).
+    method : ``"dp5"`` (Dormand-Prince 5(4)) or ``"dop853"`` (Dormand-Prince 8(5,3),
+        the default: 3-4x fewer evaluations at tight tolerances); both run on the
+        one driver :func:`gearbif.kernels.rk.integrate`.
+
+    A state beyond :func:`divergence_bound` ends the run with status ``diverged``.
     """
-    kernel = integrate_gear_dop853 if check_method(method) == "dop853" else integrate_gear
+    check_method(method)
     y0 = np.ascontiguousarray(y0, dtype=float)
     n2 = y0.shape[0]
     if mode0 is None:
@@ -132,10 +151,10 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
     ev_i = np.empty(max_events, dtype=np.int64)
     ev_s = np.empty(max_events, dtype=np.int64)
     cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64) if counters is None else counters
-    atol_vec = np.full(n2, float(atol))
-    t_end, y_end, status, n_log = kernel(
-        args, float(tau0), float(tau1), y0, mode, V, float(rtol), atol_vec, float(h0), 0.0,
-        int(max_steps), tau_out, y_out, mode_out, ev_dir, ev_term, ev_t, ev_i, ev_s, cnt,
-        bool(var_error))
+    ctrl = step_control(method, rtol, atol, n2, h0=h0, max_steps=max_steps,
+                        y_bound=divergence_bound(model), var_error=var_error)
+    t_end, y_end, status, n_log = integrate_gear(
+        args, float(tau0), float(tau1), y0, mode, V, ctrl, tau_out, y_out, mode_out, ev_dir,
+        ev_term, ev_t, ev_i, ev_s, cnt)
     return FlowResult(t_end, y_end, mode, V if with_var else None, y_out, mode_out,
                       ev_t[:n_log].copy(), ev_i[:n_log].copy(), ev_s[:n_log].copy(), status, cnt)

@@ -1,41 +1,40 @@
-"""Cached entry point: the generic integrator specialised to the gear vector field.
+"""Cached entry points: the generic integrator and Lyapunov kernel specialised to the gear.
 
 The callables are referenced as attributes of the ``gear`` module: numba can
-then cache this function (a dispatcher referenced as a same-module global and
+then cache these functions (a dispatcher referenced as a same-module global and
 passed on as a value is lowered as a dynamic address, which disables caching).
+Their cache key includes the hash of every kernel source
+(:mod:`gearbif.kernels.caching`), so an edit of the integrator or of the gear
+vector field is never hidden by a stale cache.
 """
 
-from numba import njit
-
-from . import dop853 as d8
 from . import gear as gk
+from . import lyapunov as ly
 from . import rk
+from .caching import cached_kernel
 
 
-@njit(cache=True)
-def integrate_gear(args, t0, t1, y0, mode, V, rtol, atol, h0, hmax, max_steps,
-                   t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t, ev_index, ev_sign,
-                   counters, var_error):
+@cached_kernel
+def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
+                   ev_terminal, ev_t, ev_index, ev_sign, counters):
     """:func:`gearbif.kernels.rk.integrate` with the gear callables fixed (compiled and cached once).
 
-    The variational equations are carried when V has columns (monodromy,
-    Lyapunov vectors); see :func:`gearbif.kernels.rk.integrate` for the rest.
+    ``args = (GearArrays, par, work)`` (:mod:`gearbif.kernels.gear`); time in mesh
+    cycles tau, state ``[z, dz/dtau]``, ``mode`` the contact states; ``ctrl`` a
+    :data:`gearbif.kernels.codes.StepControl` (method, tolerances, limits).
     """
     return rk.integrate(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
-                        gk.gear_on_event, args, t0, t1, y0, mode, V, rtol, atol, h0, hmax,
-                        max_steps, t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t,
-                        ev_index, ev_sign, counters, var_error)
+                        gk.gear_on_event, args, t0, t1, y0, mode, V, ctrl, t_out, y_out,
+                        mode_out, ev_direction, ev_terminal, ev_t, ev_index, ev_sign, counters)
 
 
-@njit(cache=True)
-def integrate_gear_dop853(args, t0, t1, y0, mode, V, rtol, atol, h0, hmax, max_steps,
-                          t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t, ev_index,
-                          ev_sign, counters, var_error):
-    """:func:`gearbif.kernels.dop853.integrate_dop853` with the gear callables fixed (cached).
+@cached_kernel
+def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
+                     ev_direction, y_end, log_r, history, counters):
+    """:func:`gearbif.kernels.lyapunov.benettin_qr` with the gear callables fixed (cached).
 
-    Same arguments and returns as :func:`integrate_gear`; 8th-order DOP853 pair.
+    The same integrator and method as a simulation (``ctrl.method``).
     """
-    return d8.integrate_dop853(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
-                               gk.gear_on_event, args, t0, t1, y0, mode, V, rtol, atol, h0, hmax,
-                               max_steps, t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t,
-                               ev_index, ev_sign, counters, var_error)
+    return ly.benettin_qr(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
+                          gk.gear_on_event, args, t0, transient, y0, mode, Q, chunk, n_chunks,
+                          n_discard, ctrl, ev_direction, y_end, log_r, history, counters)

@@ -2,7 +2,8 @@
 
 After an optional transient (state only), the state ``y`` and ``m`` tangent
 vectors (the columns of ``Q``, orthonormal) are integrated together with
-:func:`gearbif.kernels.rk.integrate` over chunks of length ``chunk``:
+:func:`gearbif.kernels.rk.integrate` (the method of ``ctrl``, as a simulation)
+over chunks of length ``chunk``:
 ``y' = f(t, y; mode)``, ``V' = J(t, y; mode) V``, with the same event location,
 contact-mode switching and saltation matrices as a simulation (the system's
 ``rhs``/``jvp``/``events``/``event_grad``/``on_event`` dispatchers are passed
@@ -22,21 +23,21 @@ m = n the sum of the increments is ``log |det Phi|``: the integral of tr J plus
 the log-determinants of the saltation matrices (the trace identity).
 
 :func:`benettin_qr` takes the system's callables as arguments and is therefore
-not cached (see :data:`gearbif.kernels.rk.template`); :func:`benettin_qr_gear` is
-the cached gear specialisation.
+not cached (see :data:`gearbif.kernels.codes.template`);
+:func:`gearbif.kernels.gear_integrate.benettin_qr_gear` is the cached gear
+specialisation.
 """
 
 import numpy as np
-from numba import njit
 
-from . import gear as gk
-from .rk import STATUS_NONFINITE, STATUS_OK, integrate, template
+from .codes import STATUS_NONFINITE, STATUS_OK, template
+from .rk import integrate
 
 
 @template
 def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
-                t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, rtol, atol, max_steps,
-                ev_direction, y_end, log_r, history, counters, var_error):
+                t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
+                y_end, log_r, history, counters):
     """Integrate state and tangent vectors over ``n_chunks`` chunks with QR re-orthonormalisation.
 
     Parameters
@@ -56,16 +57,15 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         Oseledets directions: their increments are recorded in ``log_r`` but the
         running average restarts after them (history row c >= n_discard averages
         chunks n_discard..c; before that it averages 0..c).
-    rtol : float; atol : (n,) float64 tolerances of the state.
-    max_steps : int, step limit of the transient and of each chunk.
+    ctrl : StepControl (:mod:`gearbif.kernels.codes`): method, tolerances of the
+        state, step limit of the transient and of each chunk, divergence bound;
+        ``ctrl.var_error`` includes the tangent vectors in the step-size control
+        (more accurate contracting directions at a higher cost).
     ev_direction : (n_ev,) int64 event directions (0 any, +1 rising, -1 falling).
     y_end : (n,) output, state at the end.
     log_r : (n_chunks, m) output, log R_jj of every chunk.
     history : (n_chunks, m) output, running exponent estimates.
     counters : (N_COUNTERS,) int64 cost counters (accumulated).
-    var_error : bool, include the tangent vectors in the step-size control
-        (:func:`gearbif.kernels.rk.integrate`); more accurate contracting
-        directions at a higher cost.
 
     Returns
     -------
@@ -90,9 +90,8 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     if transient > 0.0:
         V0 = np.empty((n, 0))
         t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t0 + transient, y, mode, V0,
-            rtol, atol, 0.0, 0.0, max_steps, t_out, y_out, mode_out,
-            ev_direction, no_term, ev_t, ev_i, ev_s, counters)
+            rhs, jvp, events, event_grad, on_event, args, t, t0 + transient, y, mode, V0, ctrl,
+            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
         y[:] = y_new
         if status < 0:
             y_end[:] = y
@@ -106,9 +105,8 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     for c in range(n_chunks):
         t1 = t_first + (c + 1) * chunk
         t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, V,
-            rtol, atol, 0.0, 0.0, max_steps, t_out, y_out, mode_out,
-            ev_direction, no_term, ev_t, ev_i, ev_s, counters, var_error)
+            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, V, ctrl,
+            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
         y[:] = y_new
         if status < 0:
             y_end[:] = y
@@ -146,17 +144,3 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     y_end[:] = y
     Q[:, :] = V
     return t, STATUS_OK, n_chunks
-
-
-@njit(cache=True)
-def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, rtol, atol,
-                     max_steps, ev_direction, y_end, log_r, history, counters, var_error):
-    """:func:`benettin_qr` with the gear callables fixed (compiled and cached once).
-
-    ``args = (GearArrays, par, work)`` as for :mod:`gearbif.kernels.gear`; time
-    in mesh cycles tau, state ``[z, dz/dtau]``, ``mode`` the contact states.
-    """
-    return benettin_qr(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
-                       gk.gear_on_event, args, t0, transient, y0, mode, Q, chunk, n_chunks,
-                       n_discard, rtol, atol, max_steps, ev_direction, y_end, log_r, history,
-                       counters, var_error)

@@ -1,4 +1,5 @@
-"""Shared fixtures: the rotational paper case and its primary-resonance branch (computed once)."""
+"""Session fixtures shared by the test directories: the rotational paper case and its
+primary-resonance branch (computed once per test run)."""
 
 from __future__ import annotations
 

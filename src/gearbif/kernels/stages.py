@@ -1,0 +1,115 @@
+"""Stage arithmetic of explicit Runge-Kutta pairs (numba, allocation-free).
+
+Both pairs of the package (:mod:`gearbif.kernels.dp5`, :mod:`gearbif.kernels.dop853`)
+store their stage derivatives as rows of one array ``K[s, :]`` (and ``KV[s, :, :]``
+for the variational matrix) and write their continuous extensions in the same
+nested form
+
+.. math::
+    y(t + \\theta h) = F_0 + \\theta\\,(F_1 + (1-\\theta)\\,(F_2 + \\theta\\,(F_3
+        + (1-\\theta)\\,(F_4 + \\dots)))),
+
+so that one evaluator serves both (5 rows for DP5, 8 for DOP853). One explicit
+step and one scaled error sum serve both as well, given the pair's tableau.
+"""
+
+from numba import njit
+
+from .codes import C_NFEV, C_NJVP, template
+
+
+@njit(cache=True)
+def combo(y, h, K, s, a, out):
+    """out = y + h sum_{j<s} a[j] K[j]."""
+    n = y.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for j in range(s):
+        c = a[j]
+        if c != 0.0:
+            for i in range(n):
+                out[i] += c * K[j, i]
+    for i in range(n):
+        out[i] = y[i] + h * out[i]
+
+
+@njit(cache=True)
+def combo_mat(V, h, KV, s, a, out):
+    """out = V + h sum_{j<s} a[j] KV[j]."""
+    n, m = V.shape
+    for i in range(n):
+        for q in range(m):
+            out[i, q] = 0.0
+    for j in range(s):
+        c = a[j]
+        if c != 0.0:
+            for i in range(n):
+                for q in range(m):
+                    out[i, q] += c * KV[j, i, q]
+    for i in range(n):
+        for q in range(m):
+            out[i, q] = V[i, q] + h * out[i, q]
+
+
+@njit(cache=True)
+def dense_eval(F, rows, theta, out):
+    """The continuous extension with ``rows`` coefficient rows of F at theta in [0, 1]."""
+    th1 = 1.0 - theta
+    for i in range(F.shape[1]):
+        p = F[rows - 1, i]
+        for r in range(rows - 2, 0, -1):
+            p = F[r, i] + (th1 if r % 2 == 1 else theta) * p
+        out[i] = F[0, i] + theta * p
+
+
+@template
+def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
+                  counters, A, B, C, fsal):
+    """One step of the explicit pair (A, B, C) from (t, y) with K[0] = f(t, y).
+
+    Fills K[1..fsal] (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew``
+    and, with the variational matrix (``with_var``), KV[1..fsal] and ``Vnew``.
+    """
+    for s in range(1, fsal):
+        combo(y, h, K, s, A[s], ytmp)
+        ts = t + C[s] * h
+        if with_var:
+            combo_mat(V, h, KV, s, A[s], Vtmp)
+            jvp(ts, ytmp, mode, args, Vtmp, KV[s])
+        rhs(ts, ytmp, mode, args, K[s])
+    combo(y, h, K, fsal, B, ynew)
+    if with_var:
+        combo_mat(V, h, KV, fsal, B, Vnew)
+        jvp(t + h, ynew, mode, args, Vnew, KV[fsal])
+        counters[C_NJVP] += fsal
+    rhs(t + h, ynew, mode, args, K[fsal])
+    counters[C_NFEV] += fsal
+
+
+@njit(cache=True)
+def scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, E, rtol, atol):
+    """(sum of squares, count) of the error vector sum_s E[s] K[s] scaled entrywise.
+
+    State entries are scaled by atol_i + rtol max(|y_i|, |y_new,i|), entries of the
+    variational matrix (with ``with_var_error``) by rtol (1 + max(|V|, |V_new|)), as
+    CVODES' errconS. The factor h is left to the caller.
+    """
+    n = y.shape[0]
+    ns = E.shape[0]
+    acc = 0.0
+    for i in range(n):
+        e = 0.0
+        for s in range(ns):
+            e += E[s] * K[s, i]
+        acc += (e / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))) ** 2
+    count = n
+    if with_var_error:
+        m = V.shape[1]
+        for i in range(n):
+            for q in range(m):
+                e = 0.0
+                for s in range(ns):
+                    e += E[s] * KV[s, i, q]
+                acc += (e / (rtol * (1.0 + max(abs(V[i, q]), abs(Vnew[i, q]))))) ** 2
+        count += n * m
+    return acc, count
