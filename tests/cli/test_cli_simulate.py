@@ -114,12 +114,63 @@ def test_sweep_files_checkpoint_and_table(capsys, tmp_path):
     assert status == 2 and "different sweep" in err
 
 
+def test_failed_simulation_reports_writes_nothing_and_exits_3(capsys, tmp_path):
+    full = simulate(CASE, 1800.0, options=SimulationOptions(transient_periods=20, periods=5))
+    limit = full.counters["steps"] - 30                # stops inside the recorded periods
+    npz, png = tmp_path / "r.npz", tmp_path / "o.png"
+    status, out, err = run_main(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT,
+                                "--max-steps", str(limit), "--out", str(npz), "--plot", str(png))
+    assert status == 3
+    assert err.count("\n") == 1 and err.startswith(
+        "gearbif: failed: simulation: maximum number of steps reached at t = ")
+    assert "recorded period" in err and err.rstrip().endswith(f"not written: {npz}, {png}")
+    assert not npz.exists() and not png.exists()
+    assert "status: maximum number of steps reached" in out and "RMS (mean removed) n/a" in out
+    js = tmp_path / "r.json"
+    status, out, err = run_main(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT,
+                                "--max-steps", str(limit), "--out", str(js), "--json")
+    assert status == 3 and err.count("\n") == 1 and "not written" not in err
+    data = json.loads(out)
+    assert data == json.loads(js.read_text())         # the summary records the failure
+    assert data["status"].startswith("maximum number of steps reached at t = ")
+    assert data["rms"] is None and data["contact_fractions"] is None
+    assert 0 < data["computed_samples"] < data["samples"] == 500
+    assert data["options"]["max_steps"] == limit
+
+
+def test_failed_sweep_points_show_as_failed_and_exit_3(capsys, tmp_path):
+    png = tmp_path / "s.png"
+    status, out, err = run_main(capsys, "sweep", CASE, "--from", "3000", "--to", "3100",
+                                "--points", "2", *SHORT, "--max-steps", "50", "--no-progress",
+                                "--plot", str(png))
+    assert status == 3 and err.count("\n") == 1
+    assert err.startswith("gearbif: failed: sweep: 2 of 2 points failed (first: up point 0: "
+                          "maximum number of steps reached at t = ")
+    assert err.rstrip().endswith(f"not written: {png}") and not png.exists()
+    rows = [ln for ln in out.splitlines() if ln.strip().startswith("up ")]
+    assert len(rows) == 2 and all("nan" in r and "in the transient" in r for r in rows)
+
+
+def test_failed_run_in_a_real_process_exits_3_without_traceback():
+    env = dict(os.environ)
+    env.pop("GEARBIF_DEBUG", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC)] + [p for p in [env.get("PYTHONPATH")] if p])
+    proc = subprocess.run([sys.executable, "-m", "gearbif.cli", "simulate", CASE,
+                           "--mesh-frequency", "3000", "--transient", "2", "--periods", "2",
+                           "--max-steps", "5"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 3 and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("gearbif: failed: simulation: ")
+
+
 @pytest.mark.parametrize("args, names", [
     (["simulate", CASE, "--mesh-frequency", "-5"], "--mesh-frequency"),
     (["simulate", CASE, "--mesh-frequency", "0"], "--mesh-frequency"),
     (["simulate", CASE, "--mesh-frequency", "nan"], "--mesh-frequency"),
     (["simulate", CASE, "--mesh-frequency", "100", "--periods", "0"], "--periods"),
     (["simulate", CASE, "--mesh-frequency", "100", "--rtol", "2"], "--rtol"),
+    (["simulate", CASE, "--mesh-frequency", "100", "--max-steps", "0"], "--max-steps"),
+    (["sweep", CASE, "--from", "10", "--to", "20", "--points", "2", "--max-steps", "-1"],
+     "--max-steps"),
     (["simulate", CASE, "--mesh-frequency", "100", "--coordinate", "sun.x"], "--coordinate"),
     (["simulate", CASE, "--mesh-frequency", "100", "--coordinate", "bogus"], "--coordinate"),
     (["simulate", "no-such-case", "--mesh-frequency", "100"], "no-such-case"),

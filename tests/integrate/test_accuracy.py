@@ -241,9 +241,11 @@ def test_run_scipy_output_layout():
     f = 1800.0
     args = model.args(f)
     tau = 2.0 + np.arange(10) / 10.0
-    y_out, mode_out, ev, y_end, mode_end, status, cnt = run_scipy(
-        model, args, model.equilibrium_state(), 2, 3, tau, 1e-8, default_atol(model, 1e-8), "LSODA")
-    assert status == "ok"
+    run = run_scipy(model, args, model.equilibrium_state(), 2, 3, tau, 1e-8,
+                    default_atol(model, 1e-8), "LSODA")
+    y_out, mode_out, ev, y_end, mode_end, cnt = (run.y_out, run.mode_out, run.events, run.y_end,
+                                                 run.mode_end, run.counters)
+    assert run.ok and run.message == "ok" and run.tau_reached == 3.0
     assert y_out.shape == (10, 2 * model.n) and np.all(np.isfinite(y_out))
     assert mode_out.shape == (10, model.n_mesh) and mode_out.dtype == np.int64
     assert y_end.shape == (2 * model.n,) and mode_end.shape == (model.n_mesh,)

@@ -258,3 +258,22 @@ def test_point_lyapunov_and_classification_evidence(case, grid):
         assert p["imbalance"]["symmetry_index"] == direct.symmetry_index
         # the sun's translations are locked in this case: no force on its bearing
         assert p["imbalance_rms"] == direct.bearings["sun"].rms == 0.0
+
+
+# --------------------------------------------------------------------------- a failed point
+def test_failed_point_is_recorded_as_failed_and_not_continued_from(case, monkeypatch):
+    """A simulation cut short by its step limit: status with where, no number, no end state."""
+    import dataclasses
+
+    real = MapOptions.simulation_options
+    monkeypatch.setattr(MapOptions, "simulation_options",
+                        lambda self: dataclasses.replace(real(self), max_steps=200))
+    p = compute_point(dumps_case(case), 2000.0, 1130.0, None, OPTS)
+    json.dumps(p, allow_nan=False)
+    assert p["status"].startswith("maximum number of steps reached at t = ")
+    assert "in the transient" in p["status"]
+    measured = ("rms", "peak_to_peak", "contact", "contact_loss", "contact_loss_overall",
+                "regime", "classification", "imbalance", "deflection_margin")
+    assert all(p[k] is None for k in measured)
+    assert p["final_state"] is None          # the next point starts from the equilibrium
+    assert any(n.startswith("simulation failed: maximum number of steps") for n in p["notes"])

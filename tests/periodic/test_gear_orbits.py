@@ -26,16 +26,7 @@ from gearbif.periodic import (GearFlowMap, ShootingOptions, find_periodic_orbit,
                               gear_periodic_orbit, grazing_margins, orbit_samples)
 
 F_LOSS = 1800.0        # rotational case: ring-planet contact loss once per mesh period
-
-
-@pytest.fixture(scope="module")
-def rot_model():
-    return build_model(load_case("masoumi2015-rotational"))
-
-
-@pytest.fixture(scope="module")
-def rot_orbit(rot_model):
-    return gear_periodic_orbit(rot_model, F_LOSS, transient_periods=20)
+                       # (rot_model, rot_orbit at F_LOSS: conftest.py)
 
 
 def numpy_jacobian(model, f):

@@ -163,12 +163,53 @@ def test_failed_points_restart_from_equilibrium(model):
     opts = SimulationOptions(transient_periods=5, periods=2, max_steps=50)   # too few steps
     r = frequency_sweep(model, 3000.0, 3100.0, 2, options=opts, progress=False)
     b = r.branch("up")
-    assert b.status == ("maximum number of steps reached",) * 2
+    assert all(s.startswith("maximum number of steps reached at t = ") and "in the transient" in s
+               for s in b.status), b.status
     assert b.start == ("equilibrium", "equilibrium")
     assert np.all(np.isnan(b.rms)) and np.all(np.isnan(b.separated_fraction))
+    # recorded as failed: no number at all, not the part computed nor a stale buffer
+    assert np.all(np.isnan(b.poincare)) and np.all(np.isnan(b.poincare_velocity))
+    assert np.all(np.isnan(b.final_q)) and np.all(np.isnan(b.final_v))
     assert r.status.startswith("2 of 2 points failed") and not r.success
     d = json.loads(json.dumps(r.to_dict(), allow_nan=False))
     assert d["points"][0]["rms"] is None
+
+
+def test_a_failed_point_in_the_middle_is_recorded_and_plotted_as_failed(model, monkeypatch):
+    """Point 1 of 3 fails in its recorded part; its neighbours are computed normally."""
+    import dataclasses
+
+    from gearbif.integrate.result import FailedRunError
+    from gearbif.plotting.sweep import plot_amplitude_frequency, plot_bifurcation
+
+    real = sweep_mod.simulate
+    short = SimulationOptions(transient_periods=20, periods=5)
+
+    def second_point_fails(model_, f, *, options, **kw):
+        if f == 3100.0:
+            full = real(model_, f, options=options, **kw)
+            options = dataclasses.replace(options, max_steps=full.counters["steps"] - 20)
+        return real(model_, f, options=options, **kw)
+
+    monkeypatch.setattr(sweep_mod, "simulate", second_point_fails)
+    r = frequency_sweep(model, 3000.0, 3200.0, 3, options=short, progress=False)
+    b = r.branch("up")
+    assert b.ok().tolist() == [True, False, True]
+    assert "recorded period" in b.status[1] and r.status.startswith("1 of 3 points failed")
+    assert np.isnan(b.rms[1]) and np.all(np.isnan(b.poincare[1])) and np.all(np.isnan(b.final_q[1]))
+    assert np.all(np.isfinite(b.rms[[0, 2]])) and np.all(np.isfinite(b.poincare[[0, 2]]))
+    assert b.start == ("equilibrium", "previous", "equilibrium")   # not from where it stopped
+    for plot in (plot_amplitude_frequency, plot_bifurcation):
+        fig = plot(r)
+        marks = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("failed point")]
+        assert len(marks) == 1 and marks[0].get_label() == "failed point (1)"
+        assert marks[0].get_xdata().tolist() == [3100.0]
+    monkeypatch.setattr(sweep_mod, "simulate", real)
+    failed = frequency_sweep(model, 3000.0, 3100.0, 2, progress=False,
+                             options=dataclasses.replace(short, max_steps=50))
+    for plot in (plot_amplitude_frequency, plot_bifurcation):
+        with pytest.raises(FailedRunError, match="every point of the sweep failed"):
+            plot(failed)
 
 
 @pytest.mark.parametrize("kwargs, match", [

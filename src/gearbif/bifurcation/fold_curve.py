@@ -213,6 +213,7 @@ class _PlaneShooting:
         x = np.ascontiguousarray(u, dtype=float) * self.scale
         orbit = _orbit_stub(x, f, T, self.period_k, self.flowmap.tolerances())
         gm = grazing_margins(self.model, orbit)
+        gm.require_success("grazing margin")
         b = gm.half_backlash[mesh]
         value = gm.loss[mesh] if side == "contact_loss" else gm.back[mesh]
         return float(value / b)

@@ -7,6 +7,7 @@ import os
 import sys
 
 from gearbif.cli.cmd_simulate import add_integration_options, options_from, positive_frequency
+from gearbif.integrate.result import FailedRunError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
 
@@ -66,7 +67,7 @@ def run_classify(args: argparse.Namespace) -> int:
     point = classify_operating_point(model, f, torque=args.torque, options=opts,
                                      lyapunov_periods=args.lyapunov_periods)
     rec = point.to_dict()
-    if args.plot:
+    if args.plot and point.simulation.success:
         rec["plots"] = save_classify_plots(point, args.plot, args.coordinate)
     if args.json:
         sys.stdout.write(dumps_json(rec))
@@ -82,7 +83,10 @@ def run_classify(args: argparse.Namespace) -> int:
                  f"of the nominal mesh force), symmetry index {rec['symmetry_index']:.2e}")]
         lines += [f"  rule: {r}" for r in rec["rules"]]
         sys.stdout.write("\n".join(lines) + "\n")
-    return 0 if point.status == "ok" else 1
+    if point.status != "ok":
+        raise FailedRunError(f"classify: {point.status}"
+                             + (f"; not written: {args.plot}" if args.plot and "plots" not in rec else ""))
+    return 0
 
 
 def save_classify_plots(point, folder: str, coordinate: str) -> list[str]:
@@ -135,4 +139,6 @@ def run_lyapunov(args: argparse.Namespace) -> int:
         sys.stdout.write(f"case {rec['case']}: f_m = {f:g} Hz, status {res.status}\n" + "\n".join(
             f"  lambda_{i + 1} = {x:+.5g} 1/s  (+- {e:.2g})" for i, (x, e) in
             enumerate(zip(rec["exponents"], rec["errors"]))) + "\n")
-    return 0 if res.success else 1
+    if not res.success:
+        raise FailedRunError(f"lyapunov: {res.status}")
+    return 0

@@ -31,6 +31,7 @@ import math
 import sys
 
 from gearbif.cli.cmd_simulate import _CASE_HELP, positive_frequency
+from gearbif.integrate.result import FailedRunError
 from gearbif.model.case import CaseError
 
 MAIN_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
@@ -43,7 +44,7 @@ def register(subparsers) -> None:
         description="Trace the branch of period-K orbits by shooting and pseudo-arclength "
                     "continuation from --from to --to [Hz] (it may fold back inside the range), "
                     "with Floquet stability, folds, period doublings, Neimark-Sacker points and "
-                    "grazing of the meshes located on it. Exit status 1 if the start orbit was "
+                    "grazing of the meshes located on it. Exit status 3 if the start orbit was "
                     "not found or the branch ended on a failure.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     parser.add_argument("--from", dest="f_from", type=float, required=True, metavar="HZ",
@@ -249,7 +250,10 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(args, model, branch, diagram)
     sys.stdout.write(dumps_json(data) if args.json else _report(data) + "\n")
-    return 0 if branch.status in ("completed", "bound", "max_steps") else 1
+    if branch.status not in ("completed", "bound", "max_steps"):
+        raise FailedRunError(f"continue: the branch ended with status {branch.status}: "
+                             f"{branch.stop_reason}")
+    return 0
 
 
 def _plot(args, model, branch, diagram) -> None:

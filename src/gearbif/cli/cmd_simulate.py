@@ -4,6 +4,11 @@ Prints a summary (or ``--json``), optionally saves the result (``--out``:
 ``.json`` for the summary, anything else the NPZ result file of
 docs/FILE_FORMAT.md) and plots (``--plot``: a ``.png`` file for the 2x2
 overview, otherwise a folder that receives one PNG per plot).
+
+A simulation that fails (``--max-steps`` reached, step too small, diverged)
+prints its summary with the status, writes the JSON summary if asked (it
+records the failure) but no NPZ result file and no plots, and ends with one
+line ``gearbif: failed: ...`` on stderr and exit status 3.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import math
 import os
 import sys
 
-from gearbif.integrate.result import SimulationOptions
+from gearbif.integrate.result import FailedRunError, SimulationOptions
 from gearbif.model.case import CaseError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
@@ -32,6 +37,10 @@ def add_integration_options(parser: argparse.ArgumentParser, transient: int, per
                         help="output samples per mesh period (default 100)")
     parser.add_argument("--rtol", type=float, default=1e-8, metavar="X",
                         help="relative tolerance (default 1e-8)")
+    default_steps = SimulationOptions().max_steps
+    parser.add_argument("--max-steps", type=int, default=default_steps, metavar="N",
+                        help=f"step limit of each simulation, transient included (default "
+                             f"{default_steps}); a run that reaches it fails (exit status 3)")
     parser.add_argument("--method", default="dop853", choices=METHODS, metavar="METHOD",
                         help="integrator: dop853 (default) or dp5 (numba, located contact "
                              f"events) or a scipy method ({', '.join(METHODS[2:])})")
@@ -43,7 +52,8 @@ def add_integration_options(parser: argparse.ArgumentParser, transient: int, per
 def options_from(args: argparse.Namespace) -> SimulationOptions:
     """SimulationOptions from the shared options, with errors naming the option."""
     for flag, value, least in (("--transient", args.transient, 0), ("--periods", args.periods, 1),
-                               ("--samples-per-period", args.samples_per_period, 1)):
+                               ("--samples-per-period", args.samples_per_period, 1),
+                               ("--max-steps", args.max_steps, 1)):
         if value < least:
             raise CaseError(f"{flag}: must be an integer >= {least}, got {value}")
     if not (math.isfinite(args.rtol) and 0 < args.rtol < 1):
@@ -52,7 +62,7 @@ def options_from(args: argparse.Namespace) -> SimulationOptions:
         raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
     return SimulationOptions(transient_periods=args.transient, periods=args.periods,
                              samples_per_period=args.samples_per_period, rtol=args.rtol,
-                             method=args.method)
+                             method=args.method, max_steps=args.max_steps)
 
 
 def check_coordinate_option(model, name: str) -> None:
@@ -76,7 +86,8 @@ def register(subparsers) -> None:
         description="Integrate a case at one mesh frequency from the static equilibrium, "
                     "discard the transient and report the recorded periods: RMS (mean removed) "
                     "and peak-to-peak of a coordinate in SI units, contact fractions, events, cost. "
-                    "Exit status 1 if the integration failed (its status is reported).")
+                    "Exit status 3 if the integration failed (its status says what failed and "
+                    "where; no NPZ file or plot is written then).")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     parser.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
                         help="mesh frequency f_m [Hz]")
@@ -149,12 +160,17 @@ def run(args: argparse.Namespace) -> int:
     check_coordinate_option(model, args.coordinate)
     result = simulate(model, f, torque=args.torque, options=opts)
     s = simulation_summary(result, args.coordinate)
-    if args.out:
-        if args.out.lower().endswith(".json"):
-            save_json(s, args.out)
-        else:
+    json_out = bool(args.out) and args.out.lower().endswith(".json")
+    if json_out:
+        save_json(s, args.out)
+    if result.success:
+        if args.out and not json_out:
             save_result(result, args.out, case=case, command_line=list(sys.argv))
-    if args.plot:
-        save_plots(result, args.plot, args.coordinate)
+        if args.plot:
+            save_plots(result, args.plot, args.coordinate)
     sys.stdout.write(dumps_json(s) if args.json else _report(s) + "\n")
-    return 0 if result.success else 1
+    if not result.success:
+        skipped = [p for p in (None if json_out else args.out, args.plot) if p]
+        raise FailedRunError(f"simulation: {result.status}"
+                             + (f"; not written: {', '.join(skipped)}" if skipped else ""))
+    return 0

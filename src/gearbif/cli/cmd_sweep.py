@@ -5,7 +5,10 @@ hysteresis show up as differences between ``--direction up`` and ``down``).
 Prints a table (or ``--json``), saves (``--out``: ``.json`` summary or NPZ
 result file) and plots (``--plot FILE.png``: RMS curve above the bifurcation
 diagram). ``--workers`` runs the up and down branches of ``both`` in parallel
-processes; ``--checkpoint FILE`` makes a long sweep resumable.
+processes; ``--checkpoint FILE`` makes a long sweep resumable. Failed points
+are recorded as failed (status, no numbers) and the sweep goes on; a sweep
+with failed points ends with one line ``gearbif: failed: ...`` and exit
+status 3 after writing its output.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import sys
 
 from gearbif.cli.cmd_simulate import (_CASE_HELP, add_integration_options,
                                       check_coordinate_option, options_from, positive_frequency)
+from gearbif.integrate.result import FailedRunError
 from gearbif.model.case import CaseError
 
 
@@ -104,10 +108,14 @@ def run(args: argparse.Namespace) -> int:
             save_json(result, args.out)
         else:
             save_result(result, args.out, command_line=list(sys.argv))
-    if args.plot:
+    any_ok = any(b.ok().any() for b in result.branches)
+    if args.plot and any_ok:
         from gearbif.plotting.sweep import plot_sweep_overview
 
         plot_sweep_overview(result, args.plot,
                             natural_frequencies_hz=list(build_model(case).modal.frequencies_hz))
     sys.stdout.write(dumps_json(result.to_dict()) if args.json else _table(result) + "\n")
-    return 0 if result.success else 1
+    if not result.success:
+        raise FailedRunError(f"sweep: {result.status}" + (
+            "" if any_ok or not args.plot else f"; not written: {args.plot}"))
+    return 0

@@ -25,10 +25,23 @@ Handlers do not catch errors caused by bad input: they raise
 :class:`gearbif.model.case.CaseError` / ``ValueError`` / ``OSError`` (including
 ``FileNotFoundError``) with a one-line message, and :func:`main` prints
 ``gearbif: error: <message>`` on stderr and returns 2, never a traceback.
-Argparse usage errors also return 2; ``KeyboardInterrupt`` returns 130 with one
-line; any other exception is a bug: one line ``gearbif: internal error: ...``
-and status 1. ``--debug`` (or the environment variable ``GEARBIF_DEBUG=1``)
-re-raises every exception with its traceback, for developers.
+Argparse usage errors also return 2.
+
+A computation that ran on valid input but failed numerically (an integration
+that reached its step limit, a step that became too small, a diverged or
+non-finite state; a sweep with failed points; a continuation that ended in
+error) is not bad input: the handler reports what it computed on stdout and
+raises :class:`gearbif.integrate.result.FailedRunError`, and :func:`main`
+prints ``gearbif: failed: <message>`` (one line naming the failure and where
+it happened) on stderr and returns 3.
+
+``KeyboardInterrupt`` returns 130 with one line; any other exception is a
+bug: one line ``gearbif: internal error: ...`` and status 1. ``--debug`` (or
+the environment variable ``GEARBIF_DEBUG=1``) re-raises every exception with
+its traceback, for developers.
+
+Exit statuses: 0 success, 1 internal error (a bug), 2 bad input or usage,
+3 a computation failed numerically, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -40,6 +53,7 @@ import sys
 from typing import Sequence
 
 from gearbif._version import __version__
+from gearbif.integrate.result import FailedRunError
 
 COMMAND_MODULES: tuple[str, ...] = (
     "cmd_cases",
@@ -55,7 +69,7 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 """Subcommand modules in ``gearbif.cli``, each with ``register(subparsers)``."""
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPT = 0, 1, 2, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPT = 0, 1, 2, 3, 130
 
 
 def load_command_modules(names: Sequence[str] = COMMAND_MODULES) -> list:
@@ -136,6 +150,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError:
             pass
         return EXIT_OK
+    except FailedRunError as exc:  # a numerical failure, not bad input
+        if debug:
+            raise
+        print(f"gearbif: failed: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
     except (ValueError, OSError) as exc:  # CaseError is a ValueError
         if debug:
             raise

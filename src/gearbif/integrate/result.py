@@ -6,8 +6,70 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..model.case import CaseError
+
 CONTACT_NAMES = {1: "drive", 0: "separated", -1: "back"}
-CONTACT_UNKNOWN = 2   # contact code of the samples of a failed run (no state)
+CONTACT_UNKNOWN = 2   # contact code of the samples a failed run did not compute (no state)
+
+
+class FailedRunError(CaseError):
+    """A measure, file or plot was asked of a run that failed; the message names its status.
+
+    A :class:`~gearbif.model.case.CaseError` (so a ValueError): one line, the
+    command line reports it with its own exit status (a numerical failure is
+    not bad input).
+    """
+
+
+class RunStatus:
+    """``success`` of a result with a ``status`` ("ok" or the failure), and its refusal."""
+
+    status: str
+
+    @property
+    def success(self) -> bool:
+        return self.status == "ok"
+
+    def require_success(self, what: str) -> None:
+        """Raise :class:`FailedRunError` ``"<what>: the run failed: <status>"`` unless ok."""
+        if not self.success:
+            raise FailedRunError(f"{what}: the run failed: {self.status}")
+
+
+class SampledRun(RunStatus):
+    """A run sampled at ``t`` whose first ``computed_samples`` samples are computed.
+
+    A successful run computed every sample. A failed run computed the samples
+    up to where it stopped; the others hold NaN (contact code
+    :data:`CONTACT_UNKNOWN`). Measures (RMS, contact fractions, Poincare
+    samples, plots) refuse a failed run with :class:`FailedRunError`, or use
+    only the computed part when called with ``computed_only=True``.
+    """
+
+    t: np.ndarray
+    computed_samples: int
+
+    @property
+    def computed(self) -> slice:
+        """Index of the computed samples (``result.q[result.computed]``): all of a successful run."""
+        return slice(0, int(self.computed_samples))
+
+    def valid_samples(self, what: str, computed_only: bool = False) -> slice:
+        """The samples a measure ``what`` may use.
+
+        All samples of a successful run; of a failed run the computed prefix
+        if ``computed_only``, else :class:`FailedRunError` naming the status
+        (also when nothing was computed).
+        """
+        if self.success:
+            return slice(None)
+        k, n = int(self.computed_samples), int(np.shape(self.t)[0])
+        if not computed_only:
+            raise FailedRunError(f"{what}: the run failed: {self.status}; {k} of {n} samples "
+                                 f"were computed (computed_only=True uses them)")
+        if k == 0:
+            raise FailedRunError(f"{what}: the run failed before its first sample: {self.status}")
+        return self.computed
 
 
 @dataclass(frozen=True)
@@ -51,8 +113,6 @@ class SimulationOptions:
     max_events: int = 200_000
 
     def __post_init__(self):
-        from ..model.case import CaseError
-
         for name in ("transient_periods", "periods", "samples_per_period", "max_steps", "max_events"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 0:
@@ -82,7 +142,7 @@ class ContactEvent:
 
 
 @dataclass(frozen=True)
-class SimulationResult:
+class SimulationResult(SampledRun):
     """Recorded part of a simulation, in SI units.
 
     Attributes
@@ -93,12 +153,26 @@ class SimulationResult:
     dof_names : names of the free coordinates (``sun.theta`` is carried as r*theta).
     mesh_deflection, mesh_force : (k, nm) Delta [m] and elastic mesh force k g [N].
     contact : (k, nm) int8 contact state (+1 drive, 0 separated, -1 back side;
-        2 = unknown, the samples of a failed run).
+        2 = unknown: a sample a failed run did not compute).
     events : located contact changes during the recorded part.
-    final_q, final_v : state at the end [SI], for continuing a sweep.
+    final_q, final_v : state at the end [SI], for continuing a sweep (of a
+        failed run: the state where it stopped).
     final_mode : contact state at the end.
-    status : "ok" or a failure description; success is ``status == "ok"``.
+    status : "ok" or what failed and where, e.g. ``"maximum number of steps
+        reached at t = 0.0612 s (mesh period 123 of 1000, in the transient)"``;
+        success is ``status == "ok"``.
+    computed_samples : how many leading samples were computed: all of them
+        when the run succeeded. The samples of a failed run after that are NaN
+        (``q``, ``v``, mesh quantities) and contact code 2; :attr:`computed`
+        indexes the computed part.
     counters : cost counters (rhs evaluations, steps, rejected steps, events, seconds).
+
+    Measures of the record (:meth:`rms`, :meth:`peak_to_peak`,
+    :meth:`contact_fractions`, :meth:`stroboscopic`) refuse a failed run with
+    :class:`FailedRunError` (one line naming the status); with
+    ``computed_only=True`` they measure the computed part instead (which may
+    be no whole number of periods). :meth:`coordinate` returns the raw
+    column, NaN where nothing was computed.
     """
 
     case_name: str
@@ -119,20 +193,22 @@ class SimulationResult:
     final_v: np.ndarray
     final_mode: np.ndarray
     status: str
+    computed_samples: int
     counters: dict = field(default_factory=dict)
-
-    @property
-    def success(self) -> bool:
-        return self.status == "ok"
 
     @property
     def samples_per_period(self) -> int:
         return self.options.samples_per_period
 
-    def stroboscopic(self, every: int = 1) -> np.ndarray:
-        """States [q, v] once per ``every`` mesh periods, (periods/every, 2n)."""
+    def stroboscopic(self, every: int = 1, computed_only: bool = False) -> np.ndarray:
+        """States [q, v] once per ``every`` mesh periods, (periods/every, 2n).
+
+        The first sample of every ``every``-th mesh period; ``computed_only``:
+        see the class docstring.
+        """
+        rows = self.valid_samples("stroboscopic samples", computed_only)
         s = self.options.samples_per_period * every
-        return np.concatenate([self.q[::s], self.v[::s]], axis=1)
+        return np.concatenate([self.q[rows][::s], self.v[rows][::s]], axis=1)
 
     def coordinate(self, name: str) -> np.ndarray:
         """A recorded quantity by name.
@@ -144,28 +220,39 @@ class SimulationResult:
         return select_quantity(name, self.dof_names, self.radii, self.mesh_names,
                                self.q, self.v, self.mesh_deflection, self.mesh_force)
 
-    def rms(self, name: str = "sun.u") -> float:
-        """RMS with the mean removed over the recorded periods (paper Fig. 4)."""
-        x = self.coordinate(name)
-        return float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+    def rms(self, name: str = "sun.u", computed_only: bool = False) -> float:
+        """RMS with the mean removed over the recorded periods (paper Fig. 4).
 
-    def peak_to_peak(self, name: str = "sun.u") -> float:
-        x = self.coordinate(name)
+        :math:`\\sqrt{\\langle (x - \\langle x \\rangle)^2 \\rangle}` over the samples;
+        ``computed_only``: see the class docstring.
+        """
+        return rms_about_mean(self.coordinate(name)[self.valid_samples(f"rms of {name}", computed_only)])
+
+    def peak_to_peak(self, name: str = "sun.u", computed_only: bool = False) -> float:
+        """max(x) - min(x) over the recorded samples (``computed_only``: see the class docstring)."""
+        x = self.coordinate(name)[self.valid_samples(f"peak-to-peak of {name}", computed_only)]
         return float(x.max() - x.min())
 
-    def contact_fractions(self) -> dict[str, dict[str, float]]:
-        """Fraction of the recorded samples each mesh spends in each contact state."""
+    def contact_fractions(self, computed_only: bool = False) -> dict[str, dict[str, float]]:
+        """Fraction of the recorded samples each mesh spends in each contact state.
+
+        ``computed_only``: see the class docstring.
+        """
+        rows = self.valid_samples("contact fractions", computed_only)
         out = {}
         for m, name in enumerate(self.mesh_names):
-            c = self.contact[:, m]
+            c = self.contact[rows, m]
             out[name] = {CONTACT_NAMES[s]: float(np.mean(c == s)) for s in (1, 0, -1)}
         return out
 
 
+def rms_about_mean(x: np.ndarray) -> float:
+    """:math:`\\sqrt{\\langle (x - \\langle x \\rangle)^2 \\rangle}` (RMS with the mean removed)."""
+    return float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+
+
 def select_quantity(name, dof_names, radii, mesh_names, q, v, defl, force) -> np.ndarray:
     """Shared selector behind :meth:`SimulationResult.coordinate` (see there)."""
-    from ..model.case import CaseError
-
     if name.startswith("mesh:") or name.startswith("force:"):
         kind, mesh = name.split(":", 1)
         if mesh not in mesh_names:

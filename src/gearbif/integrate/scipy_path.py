@@ -31,6 +31,8 @@ from numba import typeof
 
 from ..kernels import gear as gk
 from ..kernels.gear import jacobian_of_state, rhs_of_state
+from .partial import RawRun
+from .result import CONTACT_UNKNOWN
 
 
 def _fast_entry(dispatcher, *example):
@@ -168,38 +170,35 @@ def run_scipy(model, args, y0, P0, P1, tau_out, rtol, atol, method):
 
     Returns
     -------
-    y_out : (k, 2n) states at ``tau_out``
-    mode_out : (k, nm) int64 contact states at ``tau_out`` (from the deflections)
-    (event_tau, event_index, event_sign) : contact changes in [P0, P1], time-ordered
-    y_end : (2n,) state at P1
-    mode_end : (nm,) contact state at P1
-    status : "ok" or scipy's failure message
-    counters : dict of cost counters
+    RawRun
+        ``y_out`` (k, 2n) states at ``tau_out``; ``mode_out`` (k, nm) int64
+        contact states there (from the deflections); ``events`` (event_tau,
+        event_index, event_sign), the contact changes in [P0, P1],
+        time-ordered; ``y_end``, ``mode_end`` the state at P1 (where the
+        integration stopped if it failed); ``ok`` and ``message`` ("ok" or
+        scipy's failure message); ``tau_reached`` where the integration ended
+        (the samples after it are NaN with contact code CONTACT_UNKNOWN);
+        ``counters`` the cost counters.
     """
     system = GearSystem(model, args)
     y = np.ascontiguousarray(y0, dtype=float)
     n2 = y.size
     k = np.asarray(tau_out).size
     steps = 0
-    status = "ok"
     tau_out = np.asarray(tau_out, dtype=float)
     if P0 > 0:
         tr = _solve(method, system, 0.0, float(P0), y, rtol, atol)
         steps += tr.t.size - 1
-        if not tr.success:
-            status = f"transient: {tr.message}"
         y = tr.y[:, -1].copy()
-    empty_ev = (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64))
-    if status != "ok":
-        nan = np.full((k, n2), np.nan)
-        return (nan, np.zeros((k, system.nm), np.int64), empty_ev, y, system.mode(P0, y),
-                status, _counters(system, steps, 0))
+        if not tr.success:
+            empty_ev = (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64))
+            return RawRun(np.full((k, n2), np.nan), np.full((k, system.nm), CONTACT_UNKNOWN, np.int64),
+                          empty_ev, y, system.mode(tr.t[-1], y), False, tr.message, float(tr.t[-1]),
+                          _counters(system, steps, 0))
     events = _event_callables(system)
     rec = _solve(method, system, float(P0), float(P1), y, rtol, atol,
                  events=events or None, dense=True)
     steps += rec.t.size - 1
-    if not rec.success:
-        status = rec.message
     y_end = rec.y[:, -1].copy()
     if rec.sol is not None and k > 0:
         inside = tau_out <= rec.t[-1]
@@ -207,7 +206,7 @@ def run_scipy(model, args, y0, P0, P1, tau_out, rtol, atol, method):
         y_out[inside] = rec.sol(tau_out[inside]).T
     else:
         y_out = np.full((k, n2), np.nan)
-    mode_out = np.zeros((k, system.nm), dtype=np.int64)
+    mode_out = np.full((k, system.nm), CONTACT_UNKNOWN, dtype=np.int64)
     for j in range(k):
         if np.all(np.isfinite(y_out[j])):
             mode_out[j] = system.mode(tau_out[j], y_out[j])
@@ -222,8 +221,9 @@ def run_scipy(model, args, y0, P0, P1, tau_out, rtol, atol, method):
     order = np.argsort(np.asarray(ev_t), kind="stable")
     ev = (np.asarray(ev_t, dtype=float)[order], np.asarray(ev_i, dtype=np.int64)[order],
           np.asarray(ev_s, dtype=np.int64)[order])
-    return (y_out, mode_out, ev, y_end, system.mode(rec.t[-1], y_end), status,
-            _counters(system, steps, ev[0].size))
+    return RawRun(y_out, mode_out, ev, y_end, system.mode(rec.t[-1], y_end), bool(rec.success),
+                  "ok" if rec.success else rec.message, float(rec.t[-1]),
+                  _counters(system, steps, ev[0].size))
 
 
 def _counters(system, steps, n_events) -> dict:

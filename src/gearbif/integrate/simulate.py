@@ -11,7 +11,8 @@ from ..kernels import rk
 from ..model.case import Case, CaseError
 from ..model.gear_model import GearModel, build_model
 from .flow import KERNEL_METHODS, default_atol, gear_flow
-from .result import CONTACT_NAMES, CONTACT_UNKNOWN, ContactEvent, SimulationOptions, SimulationResult
+from .partial import RawRun, computed_count, mark_uncomputed, stopped_at
+from .result import CONTACT_NAMES, ContactEvent, SimulationOptions, SimulationResult
 
 SCIPY_METHODS = ("Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
 
@@ -84,6 +85,12 @@ def simulate(case, mesh_frequency_hz: float, *, torque: float | None = None,
     SimulationResult
         The recorded periods (after ``transient_periods``), with mesh
         quantities, contact states, located contact events and counters.
+        A run that fails (maximum number of steps, step too small, a
+        non-finite or diverged state, event log overflow) returns its status
+        with what failed and where, keeps the samples computed before the
+        failure and marks the others NaN (contact code 2); its measures
+        refuse it unless asked for the computed part (see
+        :class:`SimulationResult`).
     """
     model = as_model(case)
     opts = options or SimulationOptions()
@@ -99,22 +106,19 @@ def simulate(case, mesh_frequency_hz: float, *, torque: float | None = None,
     tau_out = P0 + np.arange(opts.periods * spp) / spp
     wall = time.perf_counter()
     if opts.method in KERNEL_METHODS:
-        y_out, mode_out, ev, y_end, mode_end, status, cnt = _run_kernel(
-            model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts)
+        run = _run_kernel(model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts)
     elif opts.method in SCIPY_METHODS:
         from .scipy_path import run_scipy
 
-        y_out, mode_out, ev, y_end, mode_end, status, cnt = run_scipy(
-            model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts.method)
+        run = run_scipy(model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts.method)
     else:
         raise CaseError(f"options.method: unknown method '{opts.method}' "
                         f"(one of {', '.join(KERNEL_METHODS + SCIPY_METHODS)})")
-    cnt["seconds"] = time.perf_counter() - wall
-    return _make_result(model, mesh_frequency_hz, T, opts, tau_out, y_out, mode_out, ev,
-                        y_end, mode_end, status, cnt, args)
+    run.counters["seconds"] = time.perf_counter() - wall
+    return _make_result(model, mesh_frequency_hz, T, opts, tau_out, run, args)
 
 
-def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts):
+def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts) -> RawRun:
     """Transient then recorded part on the numba kernel ``opts.method`` (dp5 or dop853)."""
     cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
     mode = None
@@ -124,22 +128,18 @@ def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts):
                        max_steps=opts.max_steps, max_events=0, counters=cnt,
                        method=opts.method)
         if not tr.ok:
-            return _failed(model, tau_out, tr, cnt)
+            return RawRun(np.empty((tau_out.size, 2 * model.n)),
+                          np.empty((tau_out.size, model.n_mesh), dtype=np.int64),
+                          (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64)),
+                          tr.y_end, tr.mode_end, False, tr.message, float(tr.tau_end), _counters(cnt))
         y, mode = tr.y_end, tr.mode_end
+    steps_left = opts.max_steps - int(cnt[rk.C_NSTEP])   # max_steps bounds the whole run
     rec = gear_flow(model, args, y, float(P0), float(P1), rtol=rtol, atol=atol, mode0=mode,
-                    tau_out=tau_out, max_steps=opts.max_steps, max_events=opts.max_events,
+                    tau_out=tau_out, max_steps=steps_left, max_events=opts.max_events,
                     counters=cnt, method=opts.method)
-    status = "ok" if rec.ok else rec.message
-    ev = (rec.event_tau, rec.event_index, rec.event_sign)
-    return rec.y_out, rec.mode_out, ev, rec.y_end, rec.mode_end, status, _counters(cnt)
-
-
-def _failed(model, tau_out, flow, cnt):
-    n2 = 2 * model.n
-    nan = np.full((tau_out.size, n2), np.nan)
-    modes = np.full((tau_out.size, model.n_mesh), CONTACT_UNKNOWN, dtype=np.int64)
-    ev = (np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64))
-    return nan, modes, ev, flow.y_end, flow.mode_end, flow.message, _counters(cnt)
+    return RawRun(rec.y_out, rec.mode_out, (rec.event_tau, rec.event_index, rec.event_sign),
+                  rec.y_end, rec.mode_end, bool(rec.ok), rec.message, float(rec.tau_end),
+                  _counters(cnt))
 
 
 def _counters(cnt) -> dict:
@@ -158,27 +158,41 @@ def event_transition(index: int, sign: int) -> tuple[int, str, str]:
     return mesh, CONTACT_NAMES[before], CONTACT_NAMES[after]
 
 
-def _make_result(model, f, T, opts, tau_out, y_out, mode_out, ev, y_end, mode_end, status, cnt, args):
+def mesh_quantities(args, tau, y, mode, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mesh deflections and forces (k, nm) of the samples; NaN from row ``count`` on.
+
+    Rows before ``count`` with a non-finite state are NaN as well.
+    """
+    k, nm = y.shape[0], mode.shape[1]
+    defl = np.full((k, nm), np.nan)
+    force = np.full((k, nm), np.nan)
+    rows = np.flatnonzero(np.all(np.isfinite(y[:count]), axis=1))
+    if rows.size:
+        d, f, stiff = (np.empty((rows.size, nm)) for _ in range(3))
+        gk.gear_mesh_quantities(np.ascontiguousarray(tau[rows]), np.ascontiguousarray(y[rows]),
+                                np.ascontiguousarray(mode[rows]), args, d, f, stiff)
+        defl[rows], force[rows] = d, f
+    return defl, force
+
+
+def _make_result(model, f, T, opts, tau_out, run: RawRun, args) -> SimulationResult:
+    count = computed_count(tau_out, run.ok, run.tau_reached)
+    y_out, mode_out = mark_uncomputed(run.y_out, run.mode_out, count)
+    status = "ok" if run.ok else stopped_at(run.message, run.tau_reached, f,
+                                            opts.transient_periods + opts.periods,
+                                            opts.transient_periods)
     q, v = model.from_kernel_state(y_out, f)
-    nm = model.n_mesh
-    k = tau_out.size
-    defl = np.empty((k, nm))
-    force = np.empty((k, nm))
-    stiff = np.empty((k, nm))
-    if np.all(np.isfinite(y_out)):
-        gk.gear_mesh_quantities(tau_out, np.ascontiguousarray(y_out), mode_out, args, defl, force, stiff)
-    else:
-        defl[:] = np.nan
-        force[:] = np.nan
+    defl, force = mesh_quantities(args, tau_out, y_out, mode_out, count)
     names = model.mesh_names
     events = []
-    for tau, idx, sign in zip(*ev):
+    for tau, idx, sign in zip(*run.events):
         mesh, before, after = event_transition(int(idx), int(sign))
         events.append(ContactEvent(float(tau) / f, mesh, names[mesh], before, after))
-    qe, ve = model.from_kernel_state(y_end, f)
+    qe, ve = model.from_kernel_state(run.y_end, f)
     return SimulationResult(
         case_name=model.case.name, mesh_frequency_hz=float(f), torque=float(T), options=opts,
         t=tau_out / f, q=q, v=v, dof_names=model.dof_names, radii=radii_of(model),
         mesh_names=names, mesh_deflection=defl, mesh_force=force,
         contact=mode_out.astype(np.int8), events=tuple(events), final_q=qe, final_v=ve,
-        final_mode=np.asarray(mode_end).copy(), status=status, counters=cnt)
+        final_mode=np.asarray(run.mode_end).copy(), status=status, computed_samples=count,
+        counters=run.counters)

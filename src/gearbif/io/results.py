@@ -26,7 +26,7 @@ from dataclasses import fields
 import numpy as np
 
 from .._version import __version__
-from ..integrate.result import (CONTACT_NAMES, ContactEvent, SimulationOptions,
+from ..integrate.result import (CONTACT_NAMES, ContactEvent, FailedRunError, SimulationOptions,
                                 SimulationResult)
 from ..model.case import Case, CaseError
 from ..model.casefile import dumps_case
@@ -91,7 +91,8 @@ def _simulation_arrays(r: SimulationResult) -> tuple[dict, dict]:
     meta = {"case_name": r.case_name, "mesh_frequency_hz": float(r.mesh_frequency_hz),
             "torque": float(r.torque), "options": r.options.to_dict(),
             "dof_names": list(r.dof_names), "mesh_names": list(r.mesh_names),
-            "status": r.status, "counters": dict(r.counters)}
+            "status": r.status, "computed_samples": int(r.computed_samples),
+            "counters": dict(r.counters)}
     return arrays, meta
 
 
@@ -106,7 +107,15 @@ def _simulation_from(arrays, meta) -> SimulationResult:
         torque=meta["torque"], options=SimulationOptions(**meta["options"]),
         dof_names=tuple(meta["dof_names"]), mesh_names=names, events=events,
         status=meta["status"], counters=dict(meta["counters"]),
+        computed_samples=_computed_samples(meta, arrays["t"].shape[0]),
         **{name: arrays[name] for name in SIMULATION_ARRAYS})
+
+
+def _computed_samples(meta, k: int) -> int:
+    """``computed_samples`` of a stored simulation (files before it: all if ok, else none)."""
+    if "computed_samples" in meta:
+        return int(meta["computed_samples"])
+    return k if meta["status"] == "ok" else 0
 
 
 # --------------------------------------------------------------------------- sweep
@@ -142,7 +151,7 @@ def _sweep_from(arrays, meta, case_toml) -> SweepResult:
 
 
 # --------------------------------------------------------------------------- public API
-def save_result(result, path, *, case=None, command_line=None) -> str:
+def save_result(result, path, *, case=None, command_line=None, allow_failed: bool = False) -> str:
     """Write a SimulationResult or SweepResult to an NPZ file (atomically).
 
     Parameters
@@ -154,11 +163,20 @@ def save_result(result, path, *, case=None, command_line=None) -> str:
         its own). Its name must match ``result.case_name``.
     command_line : list of str, optional
         The command that produced the result (provenance).
+    allow_failed : bool
+        A failed SimulationResult is refused (:class:`FailedRunError`, one
+        line naming its status, nothing written) unless this is True; it is
+        then stored with its status and ``computed_samples`` (the samples it
+        did not compute are NaN). A SweepResult records each failed point as
+        failed and is always written.
 
     Returns
     -------
     str : the path written.
     """
+    if isinstance(result, SimulationResult) and not result.success and not allow_failed:
+        raise FailedRunError(f"save: the simulation failed: {result.status}; nothing written "
+                             f"(allow_failed=True stores it with its status)")
     if isinstance(result, SweepResult):
         arrays, meta = _sweep_arrays(result)
         fmt, toml = SWEEP_FORMAT, result.case_toml
@@ -227,7 +245,11 @@ def _json_number(x):
 
 
 def simulation_summary(result: SimulationResult, coordinate: str = "sun.u") -> dict:
-    """JSON-able summary of a simulation: RMS etc. of ``coordinate`` (SI), contact, cost."""
+    """JSON-able summary of a simulation: RMS etc. of ``coordinate`` (SI), contact, cost.
+
+    Of a failed simulation: its ``status`` (what failed and where),
+    ``computed_samples`` of ``samples``, and null for every measure.
+    """
     ok = result.success
     return {"format": "gearbif.simulation-summary", "case": result.case_name,
             "mesh_frequency_hz": float(result.mesh_frequency_hz), "torque": float(result.torque),
@@ -235,7 +257,8 @@ def simulation_summary(result: SimulationResult, coordinate: str = "sun.u") -> d
             "rms": _json_number(result.rms(coordinate)) if ok else None,
             "peak_to_peak": _json_number(result.peak_to_peak(coordinate)) if ok else None,
             "mean": _json_number(np.mean(result.coordinate(coordinate))) if ok else None,
-            "status": result.status, "counters": dict(result.counters),
+            "status": result.status, "samples": int(np.shape(result.t)[0]),
+            "computed_samples": int(result.computed_samples), "counters": dict(result.counters),
             "contact_fractions": result.contact_fractions() if ok else None,
             "events": len(result.events), "options": result.options.to_dict(),
             "recorded_periods": result.options.periods, "gearbif_version": __version__}

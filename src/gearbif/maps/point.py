@@ -249,7 +249,8 @@ def compute_point(case_toml: str, f_hz: float, torque: float, initial_state,
            "classification": None, "lyapunov": None, "imbalance": None, "imbalance_rms": None,
            "deflection_margin": None, "scaled_from_torque": None, "scale_factor": None}
     cost = {"simulation": dict(sim.counters)}
-    final_ok = bool(np.all(np.isfinite(sim.final_q)) and np.all(np.isfinite(sim.final_v)))
+    # a failed run's end state is where it stopped, not a state to continue from
+    final_ok = sim.success and bool(np.all(np.isfinite(sim.final_q)) and np.all(np.isfinite(sim.final_v)))
     if sim.success:
         out["rms"] = sim.rms("sun.u")
         out["peak_to_peak"] = sim.peak_to_peak("sun.u")

@@ -20,8 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.flow import gear_flow
-from ..integrate.result import SimulationResult, select_quantity
-from ..integrate.simulate import as_model, radii_of
+from ..integrate.partial import computed_count, mark_uncomputed, stopped_at
+from ..integrate.result import (FailedRunError, RunStatus, SampledRun, SimulationResult,
+                                rms_about_mean, select_quantity)
+from ..integrate.simulate import as_model, mesh_quantities, radii_of
 from ..kernels import gear as gk
 from ..model.case import CaseError
 from .flowmap import GearFlowMap
@@ -39,13 +41,15 @@ def _flow(model, args, y0, tau1, tau_out, rtol, atol, max_steps=100_000_000):
 
 
 def initial_guess(model, mesh_frequency_hz: float, torque: float, initial, transient_periods: int,
-                  rtol: float, atol: float) -> tuple[np.ndarray, dict]:
+                  rtol: float, atol: float, *, max_steps: int = 100_000_000) -> tuple[np.ndarray, dict]:
     """Kernel state to start Newton from, and the cost of getting it.
 
     ``initial``: None (static equilibrium), a :class:`SimulationResult` (its
     final state), a :class:`PeriodicOrbit` (its start state, converted to
     this mesh frequency), ``(q, v)`` in SI units, or a kernel state (2n,).
-    Then ``transient_periods`` mesh periods are integrated.
+    Then ``transient_periods`` mesh periods are integrated (at most
+    ``max_steps`` steps); a transient that fails raises :class:`~gearbif.integrate.result.FailedRunError` saying
+    what failed and where.
     """
     n = model.n
     if initial is None:
@@ -73,11 +77,12 @@ def initial_guess(model, mesh_frequency_hz: float, torque: float, initial, trans
     if transient_periods > 0:
         wall = time.perf_counter()
         fr = _flow(model, model.args(mesh_frequency_hz, torque), np.ascontiguousarray(y),
-                   transient_periods, None, rtol, atol)
+                   transient_periods, None, rtol, atol, _step_limit(max_steps))
         cost["transient_seconds"] = time.perf_counter() - wall
         cost["transient_rhs_evaluations"] = int(fr.counters[0])
         if not fr.ok:
-            raise FloatingPointError(f"transient integration failed: {fr.message}")
+            raise FailedRunError("transient before shooting: " + stopped_at(
+                fr.message, fr.tau_end, mesh_frequency_hz, transient_periods))
         y = fr.y_end
     return np.ascontiguousarray(y, dtype=float), cost
 
@@ -133,7 +138,7 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
 
 
 @dataclass(frozen=True)
-class OrbitSamples:
+class OrbitSamples(SampledRun):
     """Time history of a gear periodic orbit over one period, SI units.
 
     ``t`` [s] from the orbit's start (tau = f_m t); ``q``, ``v`` absolute
@@ -141,6 +146,13 @@ class OrbitSamples:
     ``mesh_deflection`` Delta [m] and ``mesh_force`` k g [N]; ``contact`` the
     contact state per sample. Samples cover [0, period) (the end point is the
     start point again).
+
+    ``status`` is "ok" or what failed and where; the first
+    ``computed_samples`` samples are computed (all when ok), the others NaN
+    with contact code 2. :meth:`rms`, :meth:`peak_to_peak` and
+    :meth:`max_abs` refuse a failed integration with
+    :class:`~gearbif.integrate.result.FailedRunError`, or measure the computed
+    part with ``computed_only=True``.
     """
 
     t: np.ndarray
@@ -154,23 +166,26 @@ class OrbitSamples:
     mesh_force: np.ndarray
     contact: np.ndarray
     status: str
+    computed_samples: int
 
     def coordinate(self, name: str) -> np.ndarray:
         """``sun.u``, ``sun.theta``, ``planet1.u_dot``, ``mesh:NAME``, ``force:NAME`` (see SimulationResult)."""
         return select_quantity(name, self.dof_names, self.radii, self.mesh_names, self.q, self.v,
                                self.mesh_deflection, self.mesh_force)
 
-    def rms(self, name: str = "sun.u") -> float:
-        """RMS about the mean over the period."""
-        x = self.coordinate(name)
-        return float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+    def _measured(self, what: str, name: str, computed_only: bool) -> np.ndarray:
+        return self.coordinate(name)[self.valid_samples(f"{what} of {name}", computed_only)]
 
-    def peak_to_peak(self, name: str = "sun.u") -> float:
-        x = self.coordinate(name)
+    def rms(self, name: str = "sun.u", computed_only: bool = False) -> float:
+        """RMS about the mean over the period."""
+        return rms_about_mean(self._measured("rms", name, computed_only))
+
+    def peak_to_peak(self, name: str = "sun.u", computed_only: bool = False) -> float:
+        x = self._measured("peak-to-peak", name, computed_only)
         return float(x.max() - x.min())
 
-    def max_abs(self, name: str) -> float:
-        return float(np.max(np.abs(self.coordinate(name))))
+    def max_abs(self, name: str, computed_only: bool = False) -> float:
+        return float(np.max(np.abs(self._measured("max |x|", name, computed_only))))
 
 
 def _orbit_args(model, orbit: PeriodicOrbit):
@@ -190,11 +205,14 @@ def _tolerances(model, orbit):
     return rtol, atol
 
 
-def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100) -> OrbitSamples:
+def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100, *,
+                  max_steps: int = 100_000_000) -> OrbitSamples:
     """Integrate the orbit once from its start state and sample it (SI units).
 
     ``samples_per_period`` samples per mesh period, over the whole orbit
-    (``period_k`` mesh periods).
+    (``period_k`` mesh periods), at most ``max_steps`` integration steps. An
+    integration that fails keeps the samples computed before it stopped and
+    marks the rest (see :class:`OrbitSamples`).
     """
     model = as_model(model)
     if not isinstance(samples_per_period, (int, np.integer)) or samples_per_period < 1:
@@ -203,23 +221,21 @@ def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100) ->
     rtol, atol = _tolerances(model, orbit)
     k = orbit.period_k
     tau = np.arange(k * samples_per_period) / samples_per_period
-    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol)
-    q, v = model.from_kernel_state(fr.y_out, f)
-    nm = model.n_mesh
-    defl = np.full((tau.size, nm), np.nan)
-    force = np.full((tau.size, nm), np.nan)
-    stiff = np.empty((tau.size, nm))
-    if fr.ok:
-        gk.gear_mesh_quantities(tau, np.ascontiguousarray(fr.y_out), fr.mode_out, args,
-                                defl, force, stiff)
+    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
+               _step_limit(max_steps))
+    count = computed_count(tau, fr.ok, fr.tau_end)
+    y_out, mode_out = mark_uncomputed(fr.y_out, fr.mode_out, count)
+    q, v = model.from_kernel_state(y_out, f)
+    defl, force = mesh_quantities(args, tau, y_out, mode_out, count)
     return OrbitSamples(t=tau / f, tau=tau, q=q, v=v, dof_names=model.dof_names,
                         radii=radii_of(model), mesh_names=model.mesh_names,
-                        mesh_deflection=defl, mesh_force=force,
-                        contact=fr.mode_out.astype(np.int8), status="ok" if fr.ok else fr.message)
+                        mesh_deflection=defl, mesh_force=force, contact=mode_out.astype(np.int8),
+                        status="ok" if fr.ok else stopped_at(fr.message, fr.tau_end, f, k),
+                        computed_samples=count)
 
 
 @dataclass(frozen=True)
-class GrazingMargins:
+class GrazingMargins(RunStatus):
     """Per mesh, the minima over the orbit of D - b and of D + b [m].
 
     Attributes
@@ -230,6 +246,7 @@ class GrazingMargins:
         the drive side; < 0 they do (its magnitude: how deep into the gap).
     back : (nm,) min over the period of D + b: > 0 no back-side contact.
     loss_tau, back_tau : (nm,) where the minima are [mesh cycles from the start].
+    status : "ok" or what failed and where (every margin NaN then).
     Linear meshes (b = 0) have NaN margins.
     """
 
@@ -242,7 +259,11 @@ class GrazingMargins:
     status: str
 
     def test_functions(self) -> np.ndarray:
-        """[loss / b, back / b] over the meshes with backlash (grazing where one changes sign)."""
+        """[loss / b, back / b] over the meshes with backlash (grazing where one changes sign).
+
+        Refuses margins whose integration failed (:class:`FailedRunError`).
+        """
+        self.require_success("grazing test functions")
         nl = self.half_backlash > 0
         return np.concatenate([self.loss[nl] / self.half_backlash[nl],
                                self.back[nl] / self.half_backlash[nl]])
@@ -286,8 +307,15 @@ def _parabola_vertex(t: np.ndarray, h: np.ndarray) -> tuple[float, float]:
     return tv, a * tv * tv + b * tv + c
 
 
+def _step_limit(max_steps) -> int:
+    if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
+        raise CaseError(f"max_steps: must be a positive integer, got {max_steps!r}")
+    return int(max_steps)
+
+
 def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
-                    refine_points: int = 48, candidates: int = 3) -> GrazingMargins:
+                    refine_points: int = 48, candidates: int = 3, *,
+                    max_steps: int = 100_000_000) -> GrazingMargins:
     """Distance of a gear orbit to contact loss and to back contact, per mesh.
 
     The event functions :math:`h_{2m} = D_m - b_m` and :math:`h_{2m+1} = D_m +
@@ -300,10 +328,13 @@ def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
     the contact state, and smooth inside one state), so with fine spacing
     delta the vertex value errs by O(h'''^2 delta^4 / h''): about 1e-12 b
     for the defaults on the paper cases, below the integration error.
+    Each of the two integrations takes at most ``max_steps`` steps.
 
     Returns
     -------
     GrazingMargins
+        With NaN margins and the failure as its ``status`` if an integration
+        failed.
     """
     model = as_model(model)
     f, T, args = _orbit_args(model, orbit)
@@ -312,11 +343,13 @@ def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
     nm = model.n_mesh
     y0 = np.ascontiguousarray(orbit.x0, dtype=float)
     tau = np.arange(k * samples_per_period) / samples_per_period
-    fr = _flow(model, args, y0, k, tau, rtol, atol)
+    max_steps = _step_limit(max_steps)
+    fr = _flow(model, args, y0, k, tau, rtol, atol, max_steps)
     b = np.asarray(model.arrays.b, dtype=float)
     nan = np.full(nm, np.nan)
     if not fr.ok:
-        return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(), fr.message)
+        return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(),
+                              stopped_at(fr.message, fr.tau_end, f, k))
     H = _event_values(model, args, tau, fr.y_out, fr.mode_out)
     dt = 1.0 / samples_per_period
     brackets = []          # (event j, fine tau array)
@@ -332,10 +365,10 @@ def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
         fine = np.concatenate([fb for _, fb in brackets])
         wrapped = np.mod(fine, k)
         order = np.argsort(wrapped, kind="stable")
-        fr2 = _flow(model, args, y0, k, wrapped[order], rtol, atol)
+        fr2 = _flow(model, args, y0, k, wrapped[order], rtol, atol, max_steps)
         if not fr2.ok:
             return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(),
-                                  fr2.message)
+                                  "refinement: " + stopped_at(fr2.message, fr2.tau_end, f, k))
         Hs = np.empty((fine.size, 2 * nm))
         Hs[order] = _event_values(model, args, wrapped[order], fr2.y_out, fr2.mode_out)
         pos = 0

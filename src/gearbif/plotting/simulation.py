@@ -5,6 +5,11 @@ pyplot, rendered by the Agg canvas, so nothing here needs a display or
 touches global backend state) and accepts ``ax=`` to draw into an existing
 axes instead. Quantities are in SI units with an SI prefix chosen for
 readability (e.g. micrometres for gear rotations carried as arc length).
+
+A failed simulation is refused with
+:class:`~gearbif.integrate.result.FailedRunError` (one line naming its
+status); with ``computed_only=True`` the plots show the part it computed
+before it stopped, and say so in the title.
 """
 
 from __future__ import annotations
@@ -75,13 +80,24 @@ def _title(result, what: str) -> str:
     return f"{what}: {result.case_name}, f_m = {result.mesh_frequency_hz:.6g} Hz"
 
 
-def plot_time_history(result, coordinate: str = "sun.u", periods: int | None = None, ax=None):
+def _record(result, what: str, computed_only: bool, *names: str):
+    """(t, columns of ``names``) a plot may show: see the module docstring."""
+    rows = result.valid_samples(what, computed_only)
+    return (result.t[rows],) + tuple(result.coordinate(n)[rows] for n in names)
+
+
+def _partial_note(result) -> str:
+    return "" if result.success else " (computed part of a failed run)"
+
+
+def plot_time_history(result, coordinate: str = "sun.u", periods: int | None = None, ax=None,
+                      computed_only: bool = False):
     """The last ``periods`` recorded mesh periods (default: up to 5) of ``coordinate``."""
+    t, x = _record(result, "time history plot", computed_only, coordinate)
     fig, ax = _axes(ax)
     spp = result.samples_per_period
     n = max(1, min(5 if periods is None else int(periods), result.options.periods))
-    x = result.coordinate(coordinate)[-n * spp:]
-    t = result.t[-n * spp:]
+    x, t = x[-n * spp:], t[-n * spp:]
     fx, ux = si_scale(x, coordinate_unit(coordinate))
     t_ms = (t - t[0]) * 1e3
     ax.plot(t_ms, x * fx, lw=1.3, color="C0")
@@ -90,19 +106,19 @@ def plot_time_history(result, coordinate: str = "sun.u", periods: int | None = N
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel("time from start of shown record [ms]")
     ax.set_ylabel(axis_label(coordinate, ux))
-    ax.set_title(_title(result, f"Time history, last {n} mesh periods"))
+    ax.set_title(_title(result, f"Time history, last {n} mesh periods") + _partial_note(result))
     ax.legend(loc="best")
     _style(ax)
     return fig
 
 
-def plot_phase_portrait(result, coordinate: str = "sun.u", ax=None):
+def plot_phase_portrait(result, coordinate: str = "sun.u", ax=None, computed_only: bool = False):
     """Trajectory in the (coordinate, rate) plane over the recorded periods."""
     rate = velocity_coordinate(coordinate)
     if rate is None:
         raise ValueError(f"coordinate: '{coordinate}' has no recorded rate for a phase portrait")
+    _, x, v = _record(result, "phase portrait", computed_only, coordinate, rate)
     fig, ax = _axes(ax)
-    x, v = result.coordinate(coordinate), result.coordinate(rate)
     fx, ux = si_scale(x, coordinate_unit(coordinate))
     fv, uv = si_scale(v, coordinate_unit(rate))
     ax.plot(x * fx, v * fv, lw=0.7, color="C0", alpha=0.8)
@@ -110,7 +126,7 @@ def plot_phase_portrait(result, coordinate: str = "sun.u", ax=None):
     ax.plot(x[::s] * fx, v[::s] * fv, "o", ms=4, color="C3", label="Poincaré (stroboscopic)")
     ax.set_xlabel(axis_label(coordinate, ux))
     ax.set_ylabel(axis_label(rate, uv))
-    ax.set_title(_title(result, "Phase portrait"))
+    ax.set_title(_title(result, "Phase portrait") + _partial_note(result))
     ax.ticklabel_format(useOffset=False)
     ax.legend(loc="best")
     _style(ax)
@@ -131,11 +147,12 @@ def amplitude_spectrum(x: np.ndarray, sample_rate_hz: float) -> tuple[np.ndarray
     return np.fft.rfftfreq(n, d=1.0 / sample_rate_hz), spec
 
 
-def plot_spectrum(result, coordinate: str = "sun.u", max_order: float = 6.0, ax=None):
+def plot_spectrum(result, coordinate: str = "sun.u", max_order: float = 6.0, ax=None,
+                  computed_only: bool = False):
     """Amplitude spectrum (log scale) vs frequency [Hz], mesh orders on the top axis."""
+    _, x = _record(result, "spectrum plot", computed_only, coordinate)
     fig, ax = _axes(ax)
     fm = result.mesh_frequency_hz
-    x = result.coordinate(coordinate)
     f, a = amplitude_spectrum(x, fm * result.samples_per_period)
     keep = (f > 0) & (f <= (max_order + 0.3) * fm)
     fa, ua = si_scale(a[keep], coordinate_unit(coordinate))
@@ -151,12 +168,13 @@ def plot_spectrum(result, coordinate: str = "sun.u", max_order: float = 6.0, ax=
     top.set_xlabel("mesh order (multiples of f_m)")
     for k in range(1, math.floor(max_order) + 1):
         ax.axvline(k * fm, color="0.6", lw=0.6, ls=":")
-    ax.set_title(_title(result, "Amplitude spectrum"), pad=4)
+    ax.set_title(_title(result, "Amplitude spectrum") + _partial_note(result), pad=4)
     _style(ax)
     return fig
 
 
-def plot_poincare(result, coordinate: str = "sun.u", every: int = 1, ax=None):
+def plot_poincare(result, coordinate: str = "sun.u", every: int = 1, ax=None,
+                  computed_only: bool = False):
     """Stroboscopic Poincaré map: (coordinate, rate) once per ``every`` mesh periods.
 
     The trajectory is drawn faintly behind the samples and sets the axis
@@ -166,9 +184,9 @@ def plot_poincare(result, coordinate: str = "sun.u", every: int = 1, ax=None):
     rate = velocity_coordinate(coordinate)
     if rate is None:
         raise ValueError(f"coordinate: '{coordinate}' has no recorded rate for a Poincaré map")
+    _, xa, va = _record(result, "Poincaré plot", computed_only, coordinate, rate)
     fig, ax = _axes(ax)
     s = result.samples_per_period * every
-    xa, va = result.coordinate(coordinate), result.coordinate(rate)
     x, v = xa[::s], va[::s]
     fx, ux = si_scale(xa, coordinate_unit(coordinate))
     fv, uv = si_scale(va, coordinate_unit(rate))
@@ -177,31 +195,36 @@ def plot_poincare(result, coordinate: str = "sun.u", every: int = 1, ax=None):
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel(axis_label(coordinate, ux))
     ax.set_ylabel(axis_label(rate, uv))
-    ax.set_title(_title(result, f"Poincaré map (every {every} mesh period{'s' if every > 1 else ''})"))
+    ax.set_title(_title(result, f"Poincaré map (every {every} mesh period{'s' if every > 1 else ''})")
+                 + _partial_note(result))
     ax.legend(loc="upper right")
     _style(ax)
     return fig
 
 
-def plot_simulation_overview(result, path=None, coordinate: str = "sun.u"):
+def plot_simulation_overview(result, path=None, coordinate: str = "sun.u",
+                             computed_only: bool = False):
     """2x2 panel: time history, phase portrait, spectrum, Poincaré map; saved to ``path``."""
+    result.valid_samples("simulation overview plot", computed_only)   # refuses a failed run
+    rms = result.rms(coordinate, computed_only=computed_only)
     fig = Figure(figsize=(12.0, 8.5), dpi=110, layout="constrained")
     axs = fig.subplots(2, 2)
-    plot_time_history(result, coordinate, ax=axs[0, 0])
+    plot_time_history(result, coordinate, ax=axs[0, 0], computed_only=computed_only)
     has_rate = velocity_coordinate(coordinate) is not None
     if has_rate:
-        plot_phase_portrait(result, coordinate, ax=axs[0, 1])
-        plot_poincare(result, coordinate, ax=axs[1, 1])
+        plot_phase_portrait(result, coordinate, ax=axs[0, 1], computed_only=computed_only)
+        plot_poincare(result, coordinate, ax=axs[1, 1], computed_only=computed_only)
     else:
         for a in (axs[0, 1], axs[1, 1]):
             a.text(0.5, 0.5, f"no recorded rate of {coordinate}", ha="center", va="center")
             a.set_axis_off()
-    plot_spectrum(result, coordinate, ax=axs[1, 0])
+    plot_spectrum(result, coordinate, ax=axs[1, 0], computed_only=computed_only)
     for a in axs.flat:  # the suptitle carries case and frequency
         a.set_title(a.get_title().split(":")[0])
     fig.suptitle(f"{result.case_name}: f_m = {result.mesh_frequency_hz:.6g} Hz, "
                  f"T = {result.torque:.6g} N m, RMS {coordinate_label(coordinate)} = "
-                 f"{_fmt(result.rms(coordinate), coordinate_unit(coordinate))}, status {result.status}")
+                 f"{_fmt(rms, coordinate_unit(coordinate))}{_partial_note(result)}, "
+                 f"status {result.status}")
     if path is not None:
         fig.savefig(path)
     return fig

@@ -3,6 +3,11 @@
 Up sweeps are drawn solid with filled markers, down sweeps dashed with hollow
 markers, so that where the branches coincide both stay visible and where they
 differ (hysteresis between jumps) the two curves separate.
+
+Failed points (a simulation that did not finish: its status says why) carry
+no number; they are drawn as red crosses along the bottom of the axes, with
+their count in the legend. A sweep whose every point failed is refused with
+:class:`~gearbif.integrate.result.FailedRunError`.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..integrate.result import FailedRunError
 from ..sweeps.result import PARAMETER_UNITS, SweepResult, coordinate_unit
 from .simulation import _style, coordinate_label, si_scale
 
@@ -50,6 +56,20 @@ def _mark_frequencies(ax, sweep, frequencies_hz) -> None:
                         va="top", ha="left", fontsize=8, color="0.3")
 
 
+def _refuse_all_failed(sweeps, what: str) -> None:
+    if not any(np.any(b.ok()) for s in sweeps for b in s.branches):
+        raise FailedRunError(f"{what}: every point of the sweep failed ({sweeps[0].status})")
+
+
+def _mark_failed(ax, sweeps) -> None:
+    """Red crosses at the parameter values of failed points, along the bottom of the axes."""
+    xs = [b.parameter_values(s.parameter)[~b.ok()] for s in sweeps for b in s.branches]
+    xs = np.concatenate(xs) if xs else np.empty(0)
+    if xs.size:
+        ax.plot(xs, np.full(xs.size, 0.02), "x", ms=6, mew=1.4, color="red", clip_on=False,
+                transform=ax.get_xaxis_transform(), label=f"failed point ({xs.size})")
+
+
 def plot_amplitude_frequency(sweeps, labels=None, quantity: str = "rms", ax=None, path=None,
                              natural_frequencies_hz=None):
     """Amplitude (RMS by default) of the sweep coordinate vs the swept parameter.
@@ -69,6 +89,7 @@ def plot_amplitude_frequency(sweeps, labels=None, quantity: str = "rms", ax=None
         raise ValueError("sweeps: nothing to plot")
     if quantity not in QUANTITY_NAMES:
         raise ValueError(f"quantity: one of {', '.join(QUANTITY_NAMES)}, got {quantity!r}")
+    _refuse_all_failed(sweeps, "amplitude plot")
     labels = [s.case_name for s in sweeps] if labels is None else list(labels)
     fig, ax = _axes(ax)
     unit = coordinate_unit(sweeps[0].coordinate)
@@ -87,6 +108,7 @@ def plot_amplitude_frequency(sweeps, labels=None, quantity: str = "rms", ax=None
                     ms=ms if b.direction == "up" else ms + 1, lw=1.2, color=color,
                     mfc=color if st["mfc"] is None else "none", mew=0.9,
                     label=f"{lab} ({arrow})" if len(sweeps) > 1 else f"{arrow} sweep")
+    _mark_failed(ax, sweeps)
     s0 = sweeps[0]
     _mark_frequencies(ax, s0, natural_frequencies_hz)
     ax.set_xlabel(parameter_label(s0))
@@ -111,6 +133,7 @@ def plot_bifurcation(sweep: SweepResult, ax=None, path=None, velocity: bool = Fa
     colour; a period-1 response shows one point per parameter value, period-k
     k points, quasiperiodic or chaotic responses a vertical smear.
     """
+    _refuse_all_failed([sweep], "bifurcation diagram")
     fig, ax = _axes(ax)
     name = "poincare_velocity" if velocity else "poincare"
     unit = coordinate_unit(sweep.coordinate) + ("/s" if velocity else "")
@@ -124,6 +147,7 @@ def plot_bifurcation(sweep: SweepResult, ax=None, path=None, velocity: bool = Fa
         else:
             ax.plot(x, p.ravel() * fy, "o", ms=4.0, mfc="none", mew=0.6, color="C3",
                     alpha=0.7, label="↓ down sweep")
+    _mark_failed(ax, [sweep])
     _mark_frequencies(ax, sweep, natural_frequencies_hz)
     what = coordinate_label(sweep.coordinate) + (" rate" if velocity else "")
     ax.set_xlabel(parameter_label(sweep))

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..integrate.result import SimulationOptions, SimulationResult
+from ..integrate.result import SimulationOptions, SimulationResult, rms_about_mean
 from ..model.case import CaseError
 
 PARAMETERS = ("mesh_frequency_hz", "torque")
@@ -80,24 +80,27 @@ def point_record(result: SimulationResult, *, index: int, direction: str, coordi
 
     ``start`` says where the point started: ``"equilibrium"`` (static
     equilibrium) or ``"previous"`` (the final state of the previous point).
+    A failed simulation is recorded as failed: its ``status`` says what failed
+    and where, and every measured number (RMS, Poincare samples, fractions,
+    final state) is NaN, never a value from the part it did compute.
     """
-    ok = result.success
-    x = np.asarray(result.coordinate(coordinate), dtype=float)
-    stride = result.samples_per_period * poincare_every
-    rate = velocity_coordinate(coordinate)
-    strobe = x[::stride]
-    strobe_v = (np.asarray(result.coordinate(rate), dtype=float)[::stride] if rate is not None
-                else np.full(strobe.shape, np.nan))
     nm = len(result.mesh_names)
-    if ok:
+    stride = result.samples_per_period * poincare_every
+    if result.success:
+        x = np.asarray(result.coordinate(coordinate), dtype=float)
+        rate = velocity_coordinate(coordinate)
+        strobe = x[::stride]
+        strobe_v = (np.asarray(result.coordinate(rate), dtype=float)[::stride] if rate is not None
+                    else np.full(strobe.shape, np.nan))
         sep = [_f(np.mean(result.contact[:, m] == 0)) for m in range(nm)]
         back = [_f(np.mean(result.contact[:, m] == -1)) for m in range(nm)]
-        mean = _f(x.mean())
-        rms = _f(np.sqrt(np.mean((x - x.mean()) ** 2)))
-        p2p = _f(x.max() - x.min())
+        mean, rms, p2p = _f(x.mean()), rms_about_mean(x), _f(x.max() - x.min())
+        final_q, final_v = result.final_q, result.final_v
     else:
+        strobe = strobe_v = np.full(len(range(0, len(result.t), stride)), np.nan)
         sep = back = [math.nan] * nm
         mean = rms = p2p = math.nan
+        final_q = final_v = np.full(len(result.dof_names), np.nan)
     cnt = result.counters
     return {
         "index": int(index), "direction": direction,
@@ -109,7 +112,7 @@ def point_record(result: SimulationResult, *, index: int, direction: str, coordi
         "rhs_evaluations": int(cnt.get("rhs_evaluations", 0)), "steps": int(cnt.get("steps", 0)),
         "rejected_steps": int(cnt.get("rejected_steps", 0)),
         "events": len(result.events), "seconds": _f(cnt.get("seconds", 0.0)),
-        "final_q": [_f(a) for a in result.final_q], "final_v": [_f(a) for a in result.final_v],
+        "final_q": [_f(a) for a in final_q], "final_v": [_f(a) for a in final_v],
     }
 
 
@@ -134,12 +137,13 @@ class SweepBranch:
     direction : "up" (increasing parameter) or "down".
     mesh_frequency_hz, torque : (k,) parameter values [Hz], [N m].
     rms, peak_to_peak, mean : (k,) of the sweep coordinate [SI] (NaN if a point failed).
-    poincare, poincare_velocity : (k, s) stroboscopic samples of the coordinate and its rate.
+    poincare, poincare_velocity : (k, s) stroboscopic samples of the coordinate and its rate
+        (NaN if a point failed).
     separated_fraction, back_fraction : (k, nm) per mesh (``SweepResult.mesh_names``).
     rhs_evaluations, steps, rejected_steps, events : (k,) int cost counters per point.
     seconds : (k,) wall time per point [s].
-    final_q, final_v : (k, n) end state of each point [m], [m/s].
-    status : per point, "ok" or the failure; start : "equilibrium" or "previous".
+    final_q, final_v : (k, n) end state of each point [m], [m/s] (NaN if it failed).
+    status : per point, "ok" or what failed and where; start : "equilibrium" or "previous".
     """
 
     direction: str
