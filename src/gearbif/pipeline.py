@@ -493,7 +493,8 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
         cls = res["classification"]
         key = (cls["regime"], cls["period"]) if cls else ("failed", None)
         rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.0f}Hz.npz"
-        save_result(sim, out / rel, case=case, command_line=cmd)
+        # a failed example is kept with its status (the report says it failed)
+        save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
         entry = {"file": rel, "classification": cls, "lyapunov": res["lyapunov"],
                  "selected_from": {"point": r["origin"], "regime": list(r["key"])}}
         files["examples"].append(entry)
