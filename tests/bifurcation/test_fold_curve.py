@@ -46,8 +46,10 @@ def test_fold_curve_of_the_homogeneous_model_is_vertical(rot_model, rot_branch):
 def te_model():
     case = load_case("masoumi2015-rotational")
     case = case.with_(name="rotational-with-transmission-error",
-                      sun_planet=dataclasses.replace(case.sun_planet, error_cos=(2e-6,)),
-                      ring_planet=dataclasses.replace(case.ring_planet, error_sin=(1.5e-6,)))
+                      sun_planet=dataclasses.replace(case.sun_planet, error_cos=(2e-6,),
+                                                     error_sin=(0.0,)),
+                      ring_planet=dataclasses.replace(case.ring_planet, error_cos=(0.0,),
+                                                      error_sin=(1.5e-6,)))
     return build_model(case)
 
 

@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gearbif.model.case import Body, Case, CaseError, Damping, Mesh
+from gearbif.model.limits import RANGES
 from gearbif.model.casefile import (
     builtin_case_names,
     builtin_case_path,
@@ -414,31 +415,38 @@ def _case_with(planets: int) -> Case:
 
 
 # --------------------------------------------------------------------------- hypothesis
-finite = st.floats(allow_nan=False, allow_infinity=False)
-positive = st.floats(min_value=0.0, exclude_min=True, allow_infinity=False)
-nonneg = st.floats(min_value=0.0, allow_infinity=False)
 fraction = st.floats(min_value=0.0, max_value=1.0, exclude_max=True)
 teeth = st.none() | st.integers(1, 500)
 
 
+def in_range(kind: str, positive: bool = False):
+    """Floats anywhere in the allowed range of ``limits.RANGES[kind]``."""
+    lo, hi, _ = RANGES[kind]
+    return st.floats(min_value=lo, max_value=hi, exclude_min=positive and lo == 0.0)
+
+
 def bodies(planet: bool = False):
-    return st.builds(Body, mass=positive, inertia_over_r2=positive, radius=positive,
-                     bearing_stiffness=nonneg,
-                     torsional_stiffness=st.just(0.0) if planet else nonneg,
-                     bearing_damping=nonneg,
-                     torsional_damping=st.just(0.0) if planet else nonneg)
+    return st.builds(Body, mass=in_range("mass"), inertia_over_r2=in_range("mass"),
+                     radius=in_range("length"), bearing_stiffness=in_range("stiffness"),
+                     torsional_stiffness=st.just(0.0) if planet else in_range("torsional_stiffness"),
+                     bearing_damping=in_range("damping"),
+                     torsional_damping=st.just(0.0) if planet else in_range("torsional_damping"))
 
 
 @st.composite
 def meshes(draw, planets: int):
     h = draw(st.integers(0, 6))
     e = draw(st.integers(0, 3))
-    vec = lambda n: st.lists(finite, min_size=n, max_size=n).map(tuple)  # noqa: E731
+    mean = draw(in_range("mesh_stiffness"))
+    # |a_h| + |b_h| < mean / H keeps k(t) > 0 (sufficient, not necessary)
+    harmonic = st.floats(-0.499, 0.499).map(lambda x: x * mean / max(h, 1))
+    vec = lambda n, item: st.lists(item, min_size=n, max_size=n).map(tuple)  # noqa: E731
     phase = draw(st.none() | st.lists(fraction, min_size=planets, max_size=planets).map(tuple))
     return Mesh(pressure_angle_deg=draw(st.floats(0.0, 90.0, exclude_min=True, exclude_max=True)),
-                mean_stiffness=draw(positive), cos=draw(vec(h)), sin=draw(vec(h)),
-                half_backlash=draw(nonneg), phase=phase, damping=draw(nonneg),
-                error_mean=draw(finite), error_cos=draw(vec(e)), error_sin=draw(vec(e)))
+                mean_stiffness=mean, cos=draw(vec(h, harmonic)), sin=draw(vec(h, harmonic)),
+                half_backlash=draw(in_range("backlash")), phase=phase,
+                damping=draw(in_range("damping")), error_mean=draw(in_range("error")),
+                error_cos=draw(vec(e, in_range("error"))), error_sin=draw(vec(e, in_range("error"))))
 
 
 dampings = st.one_of(
@@ -446,9 +454,14 @@ dampings = st.one_of(
     st.builds(Damping, kind=st.just("modal"),
               modal_ratios=st.lists(fraction, min_size=1, max_size=8).map(tuple),
               mesh_damping=st.sampled_from(["always", "contact"])),
-    st.builds(Damping, kind=st.just("rayleigh"), rayleigh_alpha=nonneg, rayleigh_beta=nonneg,
+    st.builds(Damping, kind=st.just("rayleigh"), rayleigh_alpha=in_range("rayleigh_alpha"),
+              rayleigh_beta=in_range("rayleigh_beta"),
               mesh_damping=st.sampled_from(["always", "contact"])),
 )
+
+
+def _printable_description(text: str) -> bool:
+    return not any(ord(c) < 32 and c not in "\t\n\r" or 0x7f <= ord(c) <= 0x9f for c in text)
 
 
 @st.composite
@@ -460,13 +473,12 @@ def cases(draw):
     dofs = _case_with(n).dof_names()
     locked = draw(st.sets(st.sampled_from(dofs)))
     return Case(
-        name=draw(st.text(min_size=1).filter(lambda s: s.strip() and "\n" not in s
-                                             and "\r" not in s)),
+        name=draw(st.text(min_size=1).filter(lambda s: s.strip() and s.isprintable())),
         planets=n, sun=draw(bodies()), ring=draw(bodies()), carrier=draw(bodies()),
         planet=draw(bodies(planet=True)), sun_planet=draw(meshes(n)),
-        ring_planet=draw(meshes(n)), damping=draw(dampings), sun_torque=draw(finite),
+        ring_planet=draw(meshes(n)), damping=draw(dampings), sun_torque=draw(in_range("torque")),
         planet_angles_deg=angles, locked=tuple(d for d in dofs if d in locked),
-        description=draw(st.text()), sun_teeth=draw(teeth), planet_teeth=draw(teeth),
+        description=draw(st.text().filter(_printable_description)), sun_teeth=draw(teeth), planet_teeth=draw(teeth),
         ring_teeth=draw(teeth))
 
 

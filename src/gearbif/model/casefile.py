@@ -50,7 +50,12 @@ Format
     locked = ["ring.theta", "planet.x"] # BODY.AXIS, see :func:`expand_locked_dofs`
 
 Integers are accepted where numbers are expected (and stored as floats); booleans
-are not numbers; NaN and infinities are refused; unknown keys are refused.
+are not numbers; NaN and infinities are refused; unknown keys are refused. Every
+number must lie in its physical range (:data:`gearbif.model.limits.RANGES`, e.g.
+radii 1e-5 to 100 m, stiffnesses up to 1e14 N/m, torques within 1e9 N m), a
+case has at most 100 planets and 1000 harmonics per series, every mesh
+stiffness must stay positive over the whole mesh cycle, names must be
+printable, and arrays or inline tables may nest at most 32 deep.
 
 Writing (:func:`dumps_case`) produces the canonical form: canonical key names,
 floats as floats, the locked DOFs expanded, fields that are None omitted, so that
@@ -74,7 +79,9 @@ from typing import Any, Callable
 
 import tomli_w
 
+from gearbif.model import limits
 from gearbif.model.case import AXES, Body, Case, CaseError, Damping, Mesh
+from gearbif.model.limits import check_printable, check_range
 from gearbif.model.stiffness_table import StiffnessTable, mesh_at_torque
 
 CASES_DIR = Path(__file__).resolve().parent / "cases"
@@ -147,10 +154,21 @@ _pressure_angle = _number(lambda v: 0 < v < 90, "a number of degrees in (0, 90)"
 _fraction = _number(lambda v: 0 <= v < 1, "a number in [0, 1)")
 
 
+def _in(kind: str, base: Callable[[Any, str], float] = _finite) -> Callable[[Any, str], float]:
+    """``base`` (the type and sign check), then the range of :data:`limits.RANGES` ``kind``."""
+    def check(value: Any, path: str) -> float:
+        return check_range(base(value, path), path, kind, positive=base is _positive)
+    return check
+
+
 def _integer_ge1(value: Any, path: str) -> int:
     if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
         raise CaseError(f"{path}: must be an integer >= 1, got {_describe(value)}")
     return int(value)
+
+
+def _teeth(value: Any, path: str) -> int:
+    return limits.check_count(_integer_ge1(value, path), path, limits.MAX_TEETH, "teeth")
 
 
 def _string(value: Any, path: str) -> str:
@@ -163,7 +181,11 @@ def _name(value: Any, path: str) -> str:
     text = _string(value, path)
     if not text.strip() or "\n" in text or "\r" in text:
         raise CaseError(f"{path}: must be a non-empty single-line string, got {_describe(text)}")
-    return text
+    return check_printable(text, path)
+
+
+def _description(value: Any, path: str) -> str:
+    return check_printable(_string(value, path), path, multiline=True)
 
 
 def _choice(options: tuple[str, ...]) -> Callable[[Any, str], str]:
@@ -175,12 +197,20 @@ def _choice(options: tuple[str, ...]) -> Callable[[Any, str], str]:
     return check
 
 
-def _array(item: Callable[[Any, str], Any]) -> Callable[[Any, str], tuple]:
+def _array(item: Callable[[Any, str], Any], most: int | None = None,
+           what: str = "entries") -> Callable[[Any, str], tuple]:
     def check(value: Any, path: str) -> tuple:
         if not isinstance(value, (list, tuple)):
             raise CaseError(f"{path}: must be an array, got {_describe(value)}")
+        if most is not None:
+            limits.check_count(len(value), path, most, what)
         return tuple(item(v, f"{path}[{i}]") for i, v in enumerate(value))
     return check
+
+
+def _harmonics(kind: str) -> Callable[[Any, str], tuple]:
+    """An array of at most MAX_HARMONICS coefficients in the range ``kind``."""
+    return _array(_in(kind), limits.MAX_HARMONICS, "harmonics")
 
 
 class _Table:
@@ -285,19 +315,21 @@ def _body(bodies: _Table, which: str) -> Body:
                 raise CaseError(f"{_key(t.path, key)}: must be 0 or absent (planets have no "
                                 f"torsional bearing, k_pu = 0), got {_describe(t.data[key])}")
     return Body(
-        mass=t.get("mass", _positive),
-        inertia_over_r2=t.get("inertia_over_r2", _positive),
-        radius=t.get(radius_key, _positive),
-        bearing_stiffness=t.get("bearing_stiffness", _nonnegative, 0.0),
-        torsional_stiffness=t.get("torsional_stiffness", _nonnegative, 0.0),
-        bearing_damping=t.get("bearing_damping", _nonnegative, 0.0),
-        torsional_damping=t.get("torsional_damping", _nonnegative, 0.0),
+        mass=t.get("mass", _in("mass", _positive)),
+        inertia_over_r2=t.get("inertia_over_r2", _in("mass", _positive)),
+        radius=t.get(radius_key, _in("length", _positive)),
+        bearing_stiffness=t.get("bearing_stiffness", _in("stiffness", _nonnegative), 0.0),
+        torsional_stiffness=t.get("torsional_stiffness",
+                                  _in("torsional_stiffness", _nonnegative), 0.0),
+        bearing_damping=t.get("bearing_damping", _in("damping", _nonnegative), 0.0),
+        torsional_damping=t.get("torsional_damping", _in("torsional_damping", _nonnegative),
+                                0.0),
     )
 
 
-def _pair(t: _Table, first: str, second: str) -> tuple[tuple, tuple]:
-    a = t.get(first, _array(_finite), ())
-    b = t.get(second, _array(_finite), ())
+def _pair(t: _Table, first: str, second: str, kind: str) -> tuple[tuple, tuple]:
+    a = t.get(first, _harmonics(kind), ())
+    b = t.get(second, _harmonics(kind), ())
     if len(a) != len(b):
         if not t.has(second):
             raise CaseError(f"{_key(t.path, second)}: missing ({first} has length {len(a)})")
@@ -319,7 +351,7 @@ def _rows(t: _Table, key: str, nodes: int) -> tuple[tuple[float, ...], ...] | No
     if not t.has(key):
         return None
     path = _key(t.path, key)
-    rows = t.get(key, _array(_array(_finite)))
+    rows = t.get(key, _array(_harmonics("harmonic")))
     if len(rows) != nodes:
         raise CaseError(f"{path}: needs one row per torque ({nodes}), got {len(rows)}")
     for i, row in enumerate(rows[1:], start=1):
@@ -335,7 +367,7 @@ def _stiffness_table(mesh: _Table) -> StiffnessTable:
         if mesh.has(key):
             raise CaseError(f"{_key(mesh.path, key)}: must be absent when stiffness_table is "
                             f"given (the stiffness comes from the table)")
-    torques = t.get("torque", _array(_nonnegative))
+    torques = t.get("torque", _array(_in("table_torque", _nonnegative)))
     path = _key(t.path, "torque")
     if not torques:
         raise CaseError(f"{path}: must hold at least one torque")
@@ -343,7 +375,7 @@ def _stiffness_table(mesh: _Table) -> StiffnessTable:
         if torques[i] <= torques[i - 1]:
             raise CaseError(f"{path}: must be strictly ascending, got {torques[i - 1]!r} "
                             f"then {torques[i]!r}")
-    mean = t.get("mean", _array(_positive))
+    mean = t.get("mean", _array(_in("mesh_stiffness", _positive)))
     if len(mean) != len(torques):
         raise CaseError(f"{_key(t.path, 'mean')}: needs one value per torque "
                         f"({len(torques)}), got {len(mean)}")
@@ -359,6 +391,9 @@ def _stiffness_table(mesh: _Table) -> StiffnessTable:
         raise CaseError(f"{_key(t.path, 'sin')}: {width_sin} harmonics per row differ from "
                         f"cos ({width_cos})")
     empty = ((),) * len(torques)
+    for j, torque in enumerate(torques):
+        limits.check_stiffness_positive(mean[j], (cos or empty)[j], (sin or empty)[j], t.path,
+                                        f" of the row for {limits.fmt(torque)} N m")
     return StiffnessTable(torques=torques, mean=mean, cos=cos or empty, sin=sin or empty,
                           extrapolate=t.get("extrapolate", _boolean, False))
 
@@ -368,18 +403,19 @@ def _mesh(meshes: _Table, which: str, planets: int) -> Mesh:
     pressure = t.get("pressure_angle_deg", _pressure_angle)
     table = _stiffness_table(t) if t.has("stiffness_table") else None
     if table is None:
-        mean = t.get("mean_stiffness", _positive)
-        cos, sin = _pair(t, "cos", "sin")
+        mean = t.get("mean_stiffness", _in("mesh_stiffness", _positive))
+        cos, sin = _pair(t, "cos", "sin", "harmonic")
+        limits.check_stiffness_positive(mean, cos, sin, t.path)
     else:   # filled in at the case torque by _case
         mean, cos, sin = table.mean[0], table.cos[0], table.sin[0]
-    half_backlash = t.get("half_backlash", _nonnegative, 0.0)
-    phase = t.get("phase", _array(_fraction), None)
+    half_backlash = t.get("half_backlash", _in("backlash", _nonnegative), 0.0)
+    phase = t.get("phase", _array(_fraction, limits.MAX_PLANETS), None)
     if phase is not None and len(phase) != planets:
         raise CaseError(f"{_key(t.path, 'phase')}: needs one value per planet ({planets}), "
                         f"got {len(phase)}")
-    damping = t.get("damping", _nonnegative, 0.0)
-    error_mean = t.get("error_mean", _finite, 0.0)
-    error_cos, error_sin = _pair(t, "error_cos", "error_sin")
+    damping = t.get("damping", _in("damping", _nonnegative), 0.0)
+    error_mean = t.get("error_mean", _in("error"), 0.0)
+    error_cos, error_sin = _pair(t, "error_cos", "error_sin", "error")
     return Mesh(pressure_angle_deg=pressure, mean_stiffness=mean, cos=cos, sin=sin,
                 half_backlash=half_backlash, phase=phase, damping=damping,
                 error_mean=error_mean, error_cos=error_cos, error_sin=error_sin,
@@ -400,14 +436,16 @@ def _damping(top: _Table) -> Damping:
         key = "modal_ratios" if kind == "modal" else "rayleigh"
         raise CaseError(f"{_key(t.path, 'kind')}: {kind!r} needs {_key(t.path, key)}")
     if implied == "modal":
-        ratios = t.get("modal_ratios", _array(_fraction))
+        ratios = t.get("modal_ratios", _array(_fraction, 3 * limits.MAX_PLANETS + 9, "ratios"))
         if not ratios:
             raise CaseError(f"{_key(t.path, 'modal_ratios')}: must hold at least one ratio")
         return Damping(kind="modal", modal_ratios=ratios, mesh_damping=mesh_damping)
     if implied == "rayleigh":
         r = t.table("rayleigh", ("alpha", "beta"))
-        return Damping(kind="rayleigh", rayleigh_alpha=r.get("alpha", _nonnegative),
-                       rayleigh_beta=r.get("beta", _nonnegative), mesh_damping=mesh_damping)
+        return Damping(kind="rayleigh",
+                       rayleigh_alpha=r.get("alpha", _in("rayleigh_alpha", _nonnegative)),
+                       rayleigh_beta=r.get("beta", _in("rayleigh_beta", _nonnegative)),
+                       mesh_damping=mesh_damping)
     return Damping(kind="none", mesh_damping=mesh_damping)
 
 
@@ -437,16 +475,17 @@ def case_from_dict(data: Mapping[str, Any], origin: str | None = None) -> Case:
 def _case(data: Mapping[str, Any]) -> Case:
     top = _Table(data, "", _TOP_KEYS)
     name = top.get("name", _name)
-    description = top.get("description", _string, "")
+    description = top.get("description", _description, "")
     gearbox = top.table("gearbox", _GEARBOX_KEYS)
-    planets = gearbox.get("planets", _integer_ge1)
-    angles = gearbox.get("planet_angles_deg", _array(_finite), None)
+    planets = limits.check_planets(gearbox.get("planets", _integer_ge1),
+                                   _key(gearbox.path, "planets"))
+    angles = gearbox.get("planet_angles_deg", _array(_in("angle"), limits.MAX_PLANETS), None)
     if angles is not None:
         path = _key(gearbox.path, "planet_angles_deg")
         if len(angles) != planets:
             raise CaseError(f"{path}: needs one angle per planet ({planets}), got {len(angles)}")
         _distinct_angles(angles, path)
-    teeth = {k: gearbox.get(k, _integer_ge1, None)
+    teeth = {k: gearbox.get(k, _teeth, None)
              for k in ("sun_teeth", "planet_teeth", "ring_teeth")}
     bodies = top.table("bodies", _BODIES)
     body = {b: _body(bodies, b) for b in _BODIES}
@@ -454,7 +493,7 @@ def _case(data: Mapping[str, Any]) -> Case:
     mesh = {m: _mesh(meshes, m, planets) for m in _MESHES}
     damping = _damping(top)
     load = top.table("load", ("sun_torque",), required=False)
-    sun_torque = load.get("sun_torque", _finite, 0.0)
+    sun_torque = load.get("sun_torque", _in("torque"), 0.0)
     for m in _MESHES:   # tabulated stiffness: the flat values are those at the case torque
         mesh[m] = mesh_at_torque(mesh[m], sun_torque, f"meshes.{m}.stiffness_table")
     constraints = top.table("constraints", ("locked",), required=False)
@@ -474,10 +513,17 @@ def loads_case(text: str, origin: str | None = None) -> Case:
             text = bytes(text).decode("utf-8")
         except UnicodeDecodeError as exc:
             raise CaseError(f"{origin or 'case'}: not UTF-8 text (byte {exc.start})") from None
+    depth, line = limits.toml_nesting_depth(text)
+    if depth > limits.MAX_NESTING:
+        raise CaseError(f"{origin or 'case'}: arrays or inline tables nested too deeply, got "
+                        f"{depth} levels at line {line} (allowed at most {limits.MAX_NESTING})")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{origin or 'case'}: invalid TOML: {exc}") from None
+    except RecursionError:   # a nesting the depth scan did not see (it skips strings)
+        raise CaseError(f"{origin or 'case'}: arrays or inline tables nested too deeply "
+                        f"(allowed at most {limits.MAX_NESTING} levels)") from None
     return case_from_dict(data, origin)
 
 

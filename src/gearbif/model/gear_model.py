@@ -1,8 +1,11 @@
 """The assembled gear model: damping, static equilibrium and kernel arrays.
 
 :func:`build_model` is the one entry point from a :class:`Case` to everything
-the integrators need. The result is immutable; the mesh frequency and the sun
-torque are run-time parameters passed to the kernels as ``par``.
+the integrators need; it validates the case first (a Case built in Python, e.g.
+with ``dataclasses.replace``, gets the checks of a case file). The result is
+immutable; the mesh frequency and the sun torque are run-time parameters passed
+to the kernels as ``par``, checked against what the model can compute
+(:mod:`gearbif.model.limits`).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kernels.gear import GearArrays
+from . import limits
 from .assembly import LinearModel, kernel_arrays, linear_model, torque_direction
 from .case import Case, CaseError
+from .casefile import validate_case
 from .modal import ModalResult, modal_analysis, modal_damping_matrix
 from .stiffness_table import case_at_torque
 
@@ -41,6 +46,7 @@ class TorqueModel:
     damping: np.ndarray
     damping_switch: np.ndarray
     arrays: GearArrays
+    fastest_rate_hz: float
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,9 @@ class GearModel:
         Kernel data (reference state = equilibrium).
     torque_ref : float
         Torque of ``equilibrium`` and of the stiffness in ``lin``/``arrays``.
+    fastest_rate_hz : float
+        The fastest rate of the linearised model [Hz] (:func:`fastest_rate_hz`),
+        which sets the mesh frequencies it can be run at.
 
     With a load-dependent mesh stiffness (a ``Mesh.stiffness_table``),
     ``lin``, ``modal``, ``damping`` and ``arrays`` hold the values at
@@ -90,6 +99,7 @@ class GearModel:
     equilibrium: StaticEquilibrium
     arrays: GearArrays
     torque_ref: float
+    fastest_rate_hz: float
     _torque_cache: dict = field(default_factory=OrderedDict, init=False, repr=False,
                                 compare=False)
     _torque_lock: object = field(default_factory=threading.Lock, init=False, repr=False,
@@ -112,7 +122,7 @@ class GearModel:
         t = self.case.sun_torque if torque is None else float(torque)
         if not self.torque_dependent or t == self.torque_ref:
             return TorqueModel(t, self.lin, self.modal, self.damping, self.damping_switch,
-                               self.arrays)
+                               self.arrays, self.fastest_rate_hz)
         with self._torque_lock:
             hit = self._torque_cache.get(t)
             if hit is not None:
@@ -122,7 +132,7 @@ class GearModel:
         modal = modal_analysis(lin)
         C, c_switch = damping_matrices(lin, modal)
         arrays = kernel_arrays(lin, C, c_switch, self.equilibrium.q, self.torque_ref)
-        out = TorqueModel(t, lin, modal, C, c_switch, arrays)
+        out = TorqueModel(t, lin, modal, C, c_switch, arrays, fastest_rate_hz(lin, modal, C, c_switch))
         with self._torque_lock:
             self._torque_cache[t] = out
             while len(self._torque_cache) > TORQUE_CACHE_SIZE:
@@ -157,13 +167,32 @@ class GearModel:
         return self.lin.dof_names
 
     def par(self, mesh_frequency_hz: float, torque: float | None = None) -> np.ndarray:
-        """Kernel parameter vector [f_m, T]."""
+        """Kernel parameter vector [f_m, T], both checked.
+
+        The torque must lie in ``limits.RANGES["torque"]``; the mesh frequency
+        within a factor :data:`~gearbif.model.limits.FREQUENCY_RATIO` of the
+        model's fastest rate at that torque (below, a mesh period costs more
+        than 2e4 integration steps; above, the mesh excitation moves the gear
+        by less than 1e-8 of its static deflection).
+        """
         if not (np.isfinite(mesh_frequency_hz) and mesh_frequency_hz > 0):
             raise CaseError(f"mesh_frequency_hz: must be a positive finite number, got {mesh_frequency_hz}")
         t = self.case.sun_torque if torque is None else float(torque)
         if not np.isfinite(t):
             raise CaseError(f"torque: must be finite, got {torque}")
-        return np.array([float(mesh_frequency_hz), t])
+        limits.check_range(t, "torque", "torque")
+        f = float(mesh_frequency_hz)
+        rate = self.at_torque(t).fastest_rate_hz if self.torque_dependent else self.fastest_rate_hz
+        lo, hi = limits.mesh_frequency_range(rate)
+        if not lo <= f <= hi:
+            why = ("each mesh period would need more than 2e4 integration steps" if f < lo else
+                   "the mesh excitation would move the gear by less than 1e-8 of its static "
+                   "deflection")
+            raise CaseError(f"mesh_frequency_hz: too {'low' if f < lo else 'high'} for this "
+                            f"model, got {limits.fmt(f)} Hz (allowed {limits.fmt(lo)} to "
+                            f"{limits.fmt(hi)} Hz, within a factor {limits.FREQUENCY_RATIO:g} of "
+                            f"its fastest rate {limits.fmt(rate)} Hz; {why})")
+        return np.array([f, t])
 
     def args(self, mesh_frequency_hz: float, torque: float | None = None):
         """``(arrays, par, work)`` tuple for the kernels (a fresh scratch buffer each call).
@@ -176,10 +205,56 @@ class GearModel:
         nh = max(arrays.kc.shape[1], arrays.ec.shape[1], 1)
         return (arrays, par, np.zeros(2 * nh))
 
-    def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float) -> np.ndarray:
-        """Kernel state [q - q_ref, v / f_m] from absolute q [m] and velocity v [m/s]."""
-        return np.concatenate([np.asarray(q, float) - self.equilibrium.q,
-                               np.asarray(v, float) / mesh_frequency_hz])
+    def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
+                        name: str = "initial_state") -> np.ndarray:
+        """Kernel state [q - q_ref, v / f_m] from absolute q [m] and velocity v [m/s].
+
+        The state is checked first (:meth:`check_state`; ``name`` is the field
+        named in the message).
+        """
+        q, v = self.check_state(q, v, name)
+        return np.concatenate([q - self.equilibrium.q, v / mesh_frequency_hz])
+
+    def state_limits(self) -> tuple[float, float]:
+        """(largest displacement [m], largest velocity [m/s]) of a state the model represents.
+
+        Displacements from the nominal geometry: 10 % of the smallest radius
+        (the mesh deflections are linearised about the nominal geometry).
+        Velocities: that length times 2 pi times the fastest rate, the velocity
+        whose kinetic energy in the stiffest mode equals its elastic energy at
+        that amplitude.
+        """
+        length = limits.displacement_limit(self.case)
+        return length, 2.0 * np.pi * self.fastest_rate_hz * length
+
+    def check_state(self, q, v, name: str = "initial_state") -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) as float arrays of the free coordinates, refused when outside the model.
+
+        Raises
+        ------
+        CaseError
+            Wrong shape, NaN or infinity, or a displacement or velocity beyond
+            :meth:`state_limits`, naming the coordinate.
+        """
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if q.shape != (self.n,) or v.shape != (self.n,):
+            raise CaseError(f"{name}: expected (q, v) with {self.n} free coordinates each, "
+                            f"got shapes {q.shape} and {v.shape}")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise CaseError(f"{name}: contains NaN or inf")
+        length, speed = self.state_limits()
+        for what, x, most, unit in (("q", q, length, "m"), ("v", v, speed, "m/s")):
+            i = int(np.argmax(np.abs(x)))
+            if abs(x[i]) > most:
+                rule = ("10% of the smallest radius: the model is linearised about the nominal "
+                        "geometry" if what == "q" else
+                        "that displacement times 2 pi times the fastest rate "
+                        f"{limits.fmt(self.fastest_rate_hz)} Hz")
+                raise CaseError(f"{name}.{what}[{self.dof_names[i]}]: too large, got "
+                                f"{limits.fmt(x[i])} {unit} (allowed |{what}| <= "
+                                f"{limits.fmt(most)} {unit}, {rule})")
+        return q, v
 
     def from_kernel_state(self, y: np.ndarray, mesh_frequency_hz: float) -> tuple[np.ndarray, np.ndarray]:
         """(q [m], v [m/s]) from kernel states (last axis 2n)."""
@@ -192,7 +267,7 @@ class GearModel:
         t = self.case.sun_torque if torque is None else float(torque)
         if t == self.torque_ref:
             return np.zeros(2 * self.n)
-        eq = static_equilibrium(self.at_torque(t).lin, t)
+        eq = static_equilibrium(self.at_torque(t).lin, t, name="torque")
         return np.concatenate([eq.q - self.equilibrium.q, np.zeros(self.n)])
 
 
@@ -203,7 +278,8 @@ def _dead_zone(d: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return g, s
 
 
-def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50) -> StaticEquilibrium:
+def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50,
+                       name: str = "load.sun_torque") -> StaticEquilibrium:
     """Solve K_b q + sum_m kbar_m g_m(w_m q - ebar_m) w_m = T f_T for the loaded state.
 
     The residual is piecewise linear; Newton's method with the contact set
@@ -213,7 +289,10 @@ def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50) -> S
     Raises
     ------
     CaseError
-        When the torque drives a rigid-body motion (no equilibrium exists).
+        When the torque drives a rigid-body motion (no equilibrium exists), or
+        when the static displacement leaves the small-displacement model (more
+        than 10 % of the smallest radius: stiffnesses or torque in wrong
+        units). ``name`` is the field named in the message.
     """
     case = lin.case
     kbar = np.array([m.mean_stiffness for m in lin.meshes])
@@ -239,9 +318,37 @@ def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50) -> S
         q = q_new
         g, s_new = _dead_zone(W @ q - ebar, b)
         if np.array_equal(s_new, s):
+            _check_static_displacement(lin, q, torque, name)
             return StaticEquilibrium(q, s, kbar * g, it, "converged")
         s = s_new
-    raise CaseError("load.sun_torque: static equilibrium did not converge (contact set cycles)")
+    raise CaseError(f"{name}: static equilibrium did not converge (contact set cycles)")
+
+
+def _check_static_displacement(lin: LinearModel, q: np.ndarray, torque: float, name: str) -> None:
+    most = limits.displacement_limit(lin.case)
+    i = int(np.argmax(np.abs(q))) if q.size else 0
+    if q.size and not abs(q[i]) <= most:
+        raise CaseError(f"{name}: the static displacement of {lin.dof_names[i]} under "
+                        f"{limits.fmt(torque)} N m is too large, got {limits.fmt(q[i])} m "
+                        f"(allowed at most {limits.fmt(most)} m, 10% of the smallest radius: "
+                        f"the model is linearised about the nominal geometry; check the units "
+                        f"of the stiffnesses and the torque)")
+
+
+def fastest_rate_hz(lin: LinearModel, modal: ModalResult, damping: np.ndarray,
+                    damping_switch: np.ndarray) -> float:
+    """The fastest rate of the linearised model [Hz]: max(f_max, rho(M^-1 C) / 2 pi).
+
+    ``f_max`` is the highest natural frequency, ``rho(M^-1 C)`` the largest
+    eigenvalue of the mass-normalised damping (always-acting plus switched mesh
+    dampers), the decay rate of an overdamped motion. Together they bound the
+    spectral radius of the first-order system, which sets the step of an
+    explicit integrator.
+    """
+    C = damping + (lin.w.T * damping_switch) @ lin.w
+    s = 1.0 / np.sqrt(lin.mass)
+    rate = float(np.max(np.linalg.eigvalsh(0.5 * (C + C.T) * np.outer(s, s)), initial=0.0))
+    return max(float(np.max(modal.frequencies_hz, initial=0.0)), rate / (2.0 * np.pi))
 
 
 def damping_matrices(lin: LinearModel, modal: ModalResult) -> tuple[np.ndarray, np.ndarray]:
@@ -274,14 +381,23 @@ def damping_matrices(lin: LinearModel, modal: ModalResult) -> tuple[np.ndarray, 
 def build_model(case: Case, torque_ref: float | None = None) -> GearModel:
     """Assemble ``case``: linear model, modes, damping, static equilibrium, kernel arrays.
 
-    A tabulated (load-dependent) mesh stiffness is evaluated at ``torque_ref``
-    (default: the case torque); :meth:`GearModel.args` re-evaluates it at the
-    torque of each run.
+    The case is validated first by the case-file rules
+    (:func:`gearbif.model.casefile.validate_case`) and the model holds its
+    canonical form. A tabulated (load-dependent) mesh stiffness is evaluated at
+    ``torque_ref`` (default: the case torque); :meth:`GearModel.args`
+    re-evaluates it at the torque of each run.
     """
+    if not isinstance(case, Case):
+        raise CaseError(f"case: expected a Case, got {type(case).__name__}")
+    case = validate_case(case)
     t_ref = case.sun_torque if torque_ref is None else float(torque_ref)
+    if torque_ref is not None:
+        limits.check_range(t_ref, "torque_ref", "torque")
     lin = linear_model(case_at_torque(case, t_ref))
     modal = modal_analysis(lin)
     C, c_switch = damping_matrices(lin, modal)
-    eq = static_equilibrium(lin, t_ref)
+    eq = static_equilibrium(lin, t_ref, name="load.sun_torque" if torque_ref is None
+                            else "torque_ref")
     arrays = kernel_arrays(lin, C, c_switch, eq.q, t_ref)
-    return GearModel(case, lin, modal, C, c_switch, eq, arrays, t_ref)
+    return GearModel(case, lin, modal, C, c_switch, eq, arrays, t_ref,
+                     fastest_rate_hz(lin, modal, C, c_switch))

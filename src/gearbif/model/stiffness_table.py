@@ -36,6 +36,7 @@ from functools import cached_property
 import numpy as np
 
 from .case import Case, CaseError, Mesh
+from .limits import check_stiffness_positive
 
 __all__ = ["StiffnessTable", "mesh_at_torque", "case_at_torque", "has_torque_dependent_stiffness",
            "MESH_FAMILIES"]
@@ -161,8 +162,8 @@ class StiffnessTable:
         ------
         CaseError
             ``<name>: torque T N·m outside the table range [T_1, T_n] (set
-            extrapolate = true to allow)``, and when the interpolated mean
-            stiffness is not positive.
+            extrapolate = true to allow)``, and when the interpolated stiffness
+            is not positive over the whole mesh cycle.
         """
         T = float(torque)
         if not math.isfinite(T):
@@ -181,7 +182,10 @@ class StiffnessTable:
         if not mean > 0:
             raise CaseError(f"{name}: interpolated mean stiffness at {_fmt(T)} N·m is not "
                             f"positive ({mean:g} N/m)")
-        return mean, v[1:1 + H].copy(), v[1 + H:].copy()
+        cos, sin = v[1:1 + H].copy(), v[1 + H:].copy()
+        check_stiffness_positive(mean, cos, sin, name, f" of the stiffness interpolated at "
+                                 f"{_fmt(T)} N m")
+        return mean, cos, sin
 
     def derivative(self, torque: float, order: int = 1) -> np.ndarray:
         """d^order/dT^order of [mean, cos_1..H, sin_1..H] at ``torque`` (zero for one node)."""
