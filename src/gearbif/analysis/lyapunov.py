@@ -64,6 +64,7 @@ from ..kernels import rk
 from ..kernels.lyapunov import benettin_qr, benettin_qr_gear
 from ..kernels.noop import no_event_grad, no_events, no_on_event
 from ..model.case import CaseError
+from ..model.limits import check_rtol
 
 
 @dataclass(frozen=True)
@@ -373,6 +374,7 @@ def gear_lyapunov(case_or_model, mesh_frequency_hz: float, *, torque: float | No
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
             raise CaseError(f"lyapunov.{name}: must be an integer >= {lo}, got {v!r}")
     _check_common(n2, m, int(periods), 1.0, int(align_periods), float(transient_periods))
+    check_rtol(rtol, "lyapunov.rtol")
     y0 = np.ascontiguousarray(initial_kernel_state(model, f, T, initial_state), dtype=float)
     atol = default_atol(model, rtol) if atol is None else float(atol)
     wall = _time.perf_counter()

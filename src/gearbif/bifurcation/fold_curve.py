@@ -41,6 +41,7 @@ import numpy as np
 from ..continuation import ContinuationOptions, ContinuationProblem, continuation, continue_fold
 from ..integrate.simulate import as_model
 from ..model.case import CaseError
+from ..model.limits import check_rtol
 from ..periodic import GearFlowMap, PeriodicOrbit, grazing_margins
 from .orbit_branch import GearSpecialPoint
 
@@ -75,6 +76,7 @@ class FoldCurveOptions:
                 raise CaseError(f"options.{name}: must be a positive finite number, got {v!r}")
         if not self.ds_min <= self.ds <= self.ds_max:
             raise CaseError("options.ds: must satisfy ds_min <= ds <= ds_max")
+        check_rtol(self.rtol, "options.rtol")
         for name in ("max_steps", "newton_max_iter"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

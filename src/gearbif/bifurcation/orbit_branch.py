@@ -31,6 +31,7 @@ import numpy as np
 from ..continuation import ContinuationOptions, continuation
 from ..integrate.simulate import as_model
 from ..model.case import CaseError
+from ..model.limits import check_rtol
 from ..periodic import (GearFlowMap, PeriodicOrbit, gear_periodic_orbit, grazing_margins,
                         orbit_samples)
 from .orbit_problem import OrbitProblem
@@ -83,8 +84,7 @@ class OrbitContinuationOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise CaseError(f"options.{name}: must be an integer >= 1, got {v!r}")
-        if not (math.isfinite(self.rtol) and 0 < self.rtol < 1):
-            raise CaseError(f"options.rtol: must be in (0, 1), got {self.rtol!r}")
+        check_rtol(self.rtol, "options.rtol")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
 

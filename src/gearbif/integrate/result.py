@@ -10,6 +10,16 @@ CONTACT_NAMES = {1: "drive", 0: "separated", -1: "back"}
 CONTACT_UNKNOWN = 2   # contact code of the samples of a failed run (no state)
 
 
+MAX_RECORDED_SAMPLES = 10**7
+"""Recorded samples per simulation (periods x samples_per_period)."""
+
+MAX_EVENTS = 10**7
+"""Capacity of the event log (24 bytes per event, allocated up front)."""
+
+MAX_OUTPUT_BYTES = 4 * 2**30
+"""Memory budget of the output arrays of one simulation (4 GiB)."""
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """How to integrate.
@@ -22,9 +32,14 @@ class SimulationOptions:
         Mesh periods recorded (paper: 50).
     samples_per_period : int
         Output samples per mesh period (paper: 100); the first sample of each
-        period is the stroboscopic (Poincare) sample.
+        period is the stroboscopic (Poincare) sample. At most
+        :data:`MAX_RECORDED_SAMPLES` samples in all (``periods *
+        samples_per_period``), and at most :data:`MAX_OUTPUT_BYTES` of output
+        arrays for the model (:meth:`check_output_memory`).
     rtol : float
-        Relative tolerance of the local error.
+        Relative tolerance of the local error, in [2.2e-14, 1) (100 machine
+        epsilons: below, double precision buys no accuracy and the step count
+        grows without bound, :data:`gearbif.model.limits.RTOL_MIN`).
     atol : float or None
         Absolute tolerance on displacements [m] (velocities use the same value
         in the kernel's time unit, metres per mesh cycle). None: rtol times
@@ -38,7 +53,7 @@ class SimulationOptions:
     max_steps : int
         Step limit of the whole run.
     max_events : int
-        Capacity of the recorded-part event log.
+        Capacity of the recorded-part event log (at most :data:`MAX_EVENTS`).
     """
 
     transient_periods: int = 950
@@ -52,6 +67,7 @@ class SimulationOptions:
 
     def __post_init__(self):
         from ..model.case import CaseError
+        from ..model.limits import check_rtol, describe_bytes
 
         for name in ("transient_periods", "periods", "samples_per_period", "max_steps", "max_events"):
             v = getattr(self, name)
@@ -61,13 +77,52 @@ class SimulationOptions:
             raise CaseError(f"options.periods: must be at least 1, got {self.periods}")
         if self.samples_per_period < 1:
             raise CaseError(f"options.samples_per_period: must be at least 1, got {self.samples_per_period}")
-        if not (np.isfinite(self.rtol) and 0 < self.rtol < 1):
-            raise CaseError(f"options.rtol: must be in (0, 1), got {self.rtol}")
+        samples = int(self.periods) * int(self.samples_per_period)
+        if samples > MAX_RECORDED_SAMPLES:
+            raise CaseError(
+                f"options.periods x options.samples_per_period: too many recorded samples, got "
+                f"{self.periods} x {self.samples_per_period} = {samples:.3g} (allowed at most "
+                f"{MAX_RECORDED_SAMPLES:.0e}; the output arrays would need at least "
+                f"{describe_bytes(samples * output_bytes_per_sample(1, 2))})")
+        if self.max_events > MAX_EVENTS:
+            raise CaseError(f"options.max_events: too large, got {self.max_events} (allowed at "
+                            f"most {MAX_EVENTS:.0e}; the event log is allocated up front, "
+                            f"{describe_bytes(24 * self.max_events)} here)")
+        check_rtol(self.rtol, "options.rtol")
         if self.atol is not None and not (np.isfinite(self.atol) and self.atol > 0):
             raise CaseError(f"options.atol: must be a positive number, got {self.atol}")
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def output_bytes(self, n_coordinates: int, n_meshes: int) -> int:
+        """Memory of the output arrays of one run [bytes] (:func:`output_bytes_per_sample`)."""
+        samples = int(self.periods) * int(self.samples_per_period)
+        return samples * output_bytes_per_sample(n_coordinates, n_meshes) + 24 * int(self.max_events)
+
+    def check_output_memory(self, n_coordinates: int, n_meshes: int) -> None:
+        """CaseError when :meth:`output_bytes` exceeds :data:`MAX_OUTPUT_BYTES`, with the estimate."""
+        from ..model.case import CaseError
+        from ..model.limits import describe_bytes
+
+        need = self.output_bytes(n_coordinates, n_meshes)
+        if need > MAX_OUTPUT_BYTES:
+            raise CaseError(
+                f"options.periods x options.samples_per_period: the output arrays would need "
+                f"{describe_bytes(need)}, got {self.periods} x {self.samples_per_period} samples "
+                f"of {n_coordinates} coordinates and {n_meshes} meshes (allowed at most "
+                f"{describe_bytes(MAX_OUTPUT_BYTES)}; record fewer periods or samples)")
+
+
+def output_bytes_per_sample(n_coordinates: int, n_meshes: int) -> int:
+    """Bytes per recorded sample of a simulation with n coordinates and m meshes.
+
+    Kernel output: the state (2n float64) and the contact mode (m int64); the
+    result: time and sample times (2 float64), q and v (2n float64), mesh
+    deflection, force and stiffness (3m float64) and contact (m int8):
+    16 + 32 n + 33 m.
+    """
+    return 16 + 32 * int(n_coordinates) + 33 * int(n_meshes)
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from ..integrate.flow import default_atol, gear_flow, initial_mode, static_defle
 from ..integrate.generic import ode_flow
 from ..kernels import rk
 from ..model.case import CaseError
+from ..model.limits import check_rtol
 
 __all__ = ["FlowMap", "FlowInfo", "FlowCounters", "GearFlowMap", "OdeFlowMap",
            "contact_signature"]
@@ -237,8 +238,7 @@ class GearFlowMap(FlowMap):
             model.par(fixed["mesh_frequency"])       # validates
         else:
             fixed.setdefault("torque", model.case.sun_torque)
-        if not (np.isfinite(rtol) and 0 < rtol < 1):
-            raise CaseError(f"rtol: must be in (0, 1), got {rtol}")
+        check_rtol(rtol, "rtol")
         self.model = model
         self.n = 2 * model.n
         self.period_k = int(period_k)

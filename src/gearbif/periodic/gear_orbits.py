@@ -24,6 +24,7 @@ from ..integrate.result import SimulationResult, select_quantity
 from ..integrate.simulate import as_model, radii_of
 from ..kernels import gear as gk
 from ..model.case import CaseError
+from ..model.limits import check_rtol
 from .flowmap import GearFlowMap
 from .shooting import PeriodicOrbit, ShootingOptions, find_periodic_orbit
 
@@ -48,26 +49,22 @@ def initial_guess(model, mesh_frequency_hz: float, torque: float, initial, trans
     Then ``transient_periods`` mesh periods are integrated.
     """
     n = model.n
+    f = mesh_frequency_hz
     if initial is None:
         y = model.equilibrium_state(torque)
     elif isinstance(initial, SimulationResult):
-        y = model.to_kernel_state(initial.final_q, initial.final_v, mesh_frequency_hz)
+        y = model.to_kernel_state(initial.final_q, initial.final_v, f, name="initial")
     elif isinstance(initial, PeriodicOrbit):
         q, v = initial.to_si(model)
-        y = model.to_kernel_state(q, v, mesh_frequency_hz)
+        y = model.to_kernel_state(q, v, f, name="initial")
     elif isinstance(initial, tuple) and len(initial) == 2:
-        q, v = (np.asarray(a, dtype=float) for a in initial)
-        if q.shape != (n,) or v.shape != (n,):
-            raise CaseError(f"initial: expected (q, v) with {n} free coordinates each, "
-                            f"got shapes {q.shape} and {v.shape}")
-        y = model.to_kernel_state(q, v, mesh_frequency_hz)
+        y = model.to_kernel_state(*initial, f, name="initial")
     else:
         y = np.asarray(initial, dtype=float)
         if y.shape != (2 * n,):
             raise CaseError(f"initial: expected a kernel state of {2 * n} entries, (q, v), a "
                             f"SimulationResult or a PeriodicOrbit, got shape {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise CaseError("initial: contains NaN or inf")
+        model.check_state(*model.from_kernel_state(y, f), name="initial")
     cost = {"transient_periods": int(transient_periods), "transient_seconds": 0.0,
             "transient_rhs_evaluations": 0}
     if transient_periods > 0:
@@ -120,6 +117,7 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
     model = as_model(case_or_model)
     T = model.case.sun_torque if torque is None else float(torque)
     model.par(mesh_frequency_hz, T)        # validates both
+    check_rtol(transient_rtol, "transient_rtol")
     if transient_periods is None:
         transient_periods = 200 if initial is None else 0
     if not isinstance(transient_periods, (int, np.integer)) or transient_periods < 0:
