@@ -25,7 +25,9 @@ def register(subparsers) -> None:
 
     check = actions.add_parser(
         "check", help="validate a case file",
-        description="Validate a case; exit status 0 if valid, 2 with a one-line error if not.")
+        description="Validate a case (the file and the assembled model: static equilibrium "
+                    "within the small-displacement range); exit status 0 if valid, 2 with a "
+                    "one-line error if not.")
     check.add_argument("case", metavar="CASE", help=_CASE_HELP)
     check.set_defaults(handler=run_check)
 
@@ -36,7 +38,10 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from gearbif.model.gear_model import build_model
+
     case = load_case(args.case)
+    build_model(case)   # the checks of the assembled model too (static state, limits)
     dofs = 3 * case.planets + 9
     print(f"{args.case}: ok (case '{case.name}', {case.planets} planets, {dofs} DOFs, "
           f"{dofs - len(case.locked)} free)")

@@ -15,6 +15,7 @@ import sys
 
 from gearbif.integrate.result import SimulationOptions
 from gearbif.model.case import CaseError
+from gearbif.model.limits import check_rtol
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
 METHODS = ("dop853", "dp5", "Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
@@ -46,8 +47,7 @@ def options_from(args: argparse.Namespace) -> SimulationOptions:
                                ("--samples-per-period", args.samples_per_period, 1)):
         if value < least:
             raise CaseError(f"{flag}: must be an integer >= {least}, got {value}")
-    if not (math.isfinite(args.rtol) and 0 < args.rtol < 1):
-        raise CaseError(f"--rtol: must be in (0, 1), got {args.rtol:g}")
+    check_rtol(args.rtol, "--rtol")
     if args.torque is not None and not math.isfinite(args.torque):
         raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
     return SimulationOptions(transient_periods=args.transient, periods=args.periods,
@@ -62,6 +62,20 @@ def check_coordinate_option(model, name: str) -> None:
         check_coordinate(model, name)
     except CaseError as exc:
         raise CaseError(f"--coordinate: {exc}".replace("--coordinate: coordinate: ", "--coordinate: ")) from None
+
+
+def check_operating_point(model, mesh_frequency_hz: float, torque: float | None) -> None:
+    """:meth:`GearModel.par` and the static state at the torque, the messages naming the flags."""
+    try:
+        model.par(mesh_frequency_hz, torque)
+        if torque is not None:
+            model.equilibrium_state(torque)
+    except CaseError as exc:
+        text = str(exc)
+        for field, flag in (("mesh_frequency_hz:", "--mesh-frequency:"), ("torque:", "--torque:")):
+            if text.startswith(field):
+                text = flag + text[len(field):]
+        raise CaseError(text) from None
 
 
 def positive_frequency(flag: str, value: float) -> float:
@@ -146,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
     opts = options_from(args)
     case = load_case(args.case)
     model = build_model(case)
+    check_operating_point(model, f, args.torque)
+    opts.check_output_memory(model.n, model.n_mesh)
     check_coordinate_option(model, args.coordinate)
     result = simulate(model, f, torque=args.torque, options=opts)
     s = simulation_summary(result, args.coordinate)
