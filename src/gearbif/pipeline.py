@@ -301,8 +301,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .io import save_json, save_result
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
-    from .plotting.report import (RegimeExample, branch_document, build_report, example_source,
-                                  publish)
+    from .io.branches import branch_document
+    from .plotting.report import RegimeExample, build_report, example_source, publish
     from .plotting.report_sections import sweep_point_regimes
     from .sweeps import frequency_sweep
 

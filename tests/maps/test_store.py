@@ -33,8 +33,19 @@ def manifest_for(case, grid, options=None):
                         ["test"])
 
 
-def record(ti, d, fi, **extra):
-    return {"torque_index": ti, "direction": d, "frequency_index": fi, "rms": 1e-6, **extra}
+def record(ti, d, fi, n_frequencies=3, **extra):
+    """A complete point record (of a failed simulation: no measurements) that loads."""
+    position = fi if d == "up" else n_frequencies - 1 - fi
+    rec = {"format": "gearbif-map-point", "torque_index": ti, "direction": d,
+           "frequency_index": fi, "chain_position": position, "mesh_frequency_hz": 1000.0 + fi,
+           "torque": 1130.0, "sun_speed_rpm": None,
+           "start": "equilibrium" if position == 0 else "previous",
+           "status": "failed: made up by a test", "rms": 1e-6, "notes": [], "cost": {},
+           "final_state": None}
+    for key in ("peak_to_peak", "contact", "contact_loss", "contact_loss_overall", "regime",
+                "period", "classification", "lyapunov", "imbalance", "imbalance_rms"):
+        rec[key] = None
+    return {**rec, **extra}
 
 
 # --------------------------------------------------------------------------- atomic writer

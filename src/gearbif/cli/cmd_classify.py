@@ -55,6 +55,7 @@ def _check_count(flag, value, least):
 
 def run_classify(args: argparse.Namespace) -> int:
     from gearbif.analysis.operating_point import classify_operating_point
+    from gearbif.cli.outputs import check_output_folder
     from gearbif.io.results import dumps_json
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
@@ -62,6 +63,7 @@ def run_classify(args: argparse.Namespace) -> int:
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     _check_count("--lyapunov-periods", args.lyapunov_periods, 0)
     opts = options_from(args)
+    check_output_folder("--plot", args.plot)
     model = build_model(load_case(args.case))
     point = classify_operating_point(model, f, torque=args.torque, options=opts,
                                      lyapunov_periods=args.lyapunov_periods)

@@ -9,7 +9,8 @@ doublings (recursively, ``--max-depth``).
 
 JSON output (``--json``, ``--out FILE.json``)
 ---------------------------------------------
-``format``, ``case``, ``gearbif_version``, ``options``, ``status`` and
+``format`` (``"gearbif.continuation"``), ``case``, ``case_toml`` (the case as
+TOML), ``command_line``, ``gearbif_version``, ``options``, ``status`` and
 ``stop_reason`` (of the branch started at ``--from``), ``branch`` (its
 points: ``mesh_frequency_hz``, ``torque``, ``stable``, ``rms`` [m],
 ``spectral_radius``), ``special_points`` (every special point of kind
@@ -21,7 +22,8 @@ symmetry-breaking pitchfork; and folds / branch points with ``"degenerate":
 true``, on a part of a branch that is vertical in f_m, see
 :class:`~gearbif.bifurcation.GearSpecialPoint`), ``folds_hz`` (the
 non-degenerate folds of the first branch), ``counters``; with ``--diagram``
-also ``diagram`` (all branches, the graph's edges, its status).
+also ``diagram`` (all branches, the graph's edges, its status). ``gearbif
+report`` reads this file (:mod:`gearbif.io.branches`).
 """
 
 from __future__ import annotations
@@ -31,9 +33,13 @@ import math
 import sys
 
 from gearbif.cli.cmd_simulate import _CASE_HELP, positive_frequency
+from gearbif.cli.outputs import check_output_file
 from gearbif.model.case import CaseError
 
 MAIN_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
+MAX_PERIOD = 1000
+"""Largest --period: every Newton step of the shooting integrates K mesh periods (and the
+integrator stops at 100000 contact events), so far longer orbits cannot be computed."""
 
 
 def register(subparsers) -> None:
@@ -89,6 +95,9 @@ def _check(args: argparse.Namespace) -> None:
         raise CaseError(f"--to: must differ from --from, got {args.f_to:g} twice")
     if args.torque is not None and not math.isfinite(args.torque):
         raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    if args.period > MAX_PERIOD:
+        raise CaseError(f"--period: must be at most {MAX_PERIOD} mesh periods (each shooting step "
+                        f"integrates K periods), got {args.period}")
     for flag, value, least in (("--period", args.period, 1), ("--max-steps", args.max_steps, 1),
                                ("--max-depth", args.max_depth, 0),
                                ("--sweep-points", args.sweep_points, 2),
@@ -99,12 +108,9 @@ def _check(args: argparse.Namespace) -> None:
         raise CaseError(f"--ds-max: must be in (0, 1], got {args.ds_max:g}")
     if not (math.isfinite(args.rtol) and 0 < args.rtol < 1e-4):
         raise CaseError(f"--rtol: must be in (0, 1e-4), got {args.rtol:g}")
-    if args.out and not args.out.lower().endswith(".json"):
-        raise CaseError(f"--out: must name a .json file, got {args.out!r}")
-    if args.plot and not args.plot.lower().endswith(".png"):
-        raise CaseError(f"--plot: must name a .png file, got {args.plot!r}")
-    if args.graph and not args.graph.lower().endswith((".graphml", ".json")):
-        raise CaseError(f"--graph: must name a .graphml or .json file, got {args.graph!r}")
+    check_output_file("--out", args.out, (".json",))
+    check_output_file("--plot", args.plot, (".png",))
+    check_output_file("--graph", args.graph, (".graphml", ".json"))
     if args.overlay_sweep and not args.plot:
         raise CaseError("--overlay-sweep: needs --plot FILE.png")
 
@@ -135,6 +141,8 @@ def payload(args, model, branch, diagram=None) -> dict:
     """The JSON result (see the module docstring)."""
     from gearbif._version import __version__
     from gearbif.bifurcation.orbit_branch import _num
+    from gearbif.io.branches import CONTINUATION_FORMAT
+    from gearbif.model.casefile import dumps_case
 
     main, other = [], []
     if diagram is None:
@@ -144,11 +152,13 @@ def payload(args, model, branch, diagram=None) -> dict:
             m, o = _rows(bid, lab, br.special_points)
             main += m
             other += o
+    torque = model.case.sun_torque if args.torque is None else args.torque
     options = {"from_hz": args.f_from, "to_hz": args.f_to, "torque": float(branch.torque[0])
-               if len(branch) else args.torque, "period": args.period,
+               if len(branch) else float(torque), "period": args.period,
                "max_steps": args.max_steps, "ds_max": args.ds_max, "rtol": args.rtol,
                "diagram": bool(args.diagram), "max_depth": args.max_depth if args.diagram else 0}
-    out = {"format": "gearbif.continuation", "case": model.case.name,
+    out = {"format": CONTINUATION_FORMAT, "case": model.case.name,
+           "case_toml": dumps_case(model.case), "command_line": list(sys.argv),
            "gearbif_version": __version__, "options": options, "status": branch.status,
            "stop_reason": branch.stop_reason, "period": branch.period_k,
            "special_points": main, "other_special_points": other,
@@ -175,7 +185,9 @@ def _report(data: dict) -> str:
     lines = [f"case {data['case']}: period-{data['period']} orbits from "
              f"{data['options']['from_hz']:g} to {data['options']['to_hz']:g} Hz, "
              f"T = {data['options']['torque']:g} N m",
-             f"status: {data['status']} ({data['stop_reason']})",
+             f"status: {data['status']} ({data['stop_reason']})"
+             + ("; no branch: try another --from, --period or --torque"
+                if data["status"] == "start_failed" else ""),
              f"{len(data['branch'])} points, "
              f"{sum(p['stable'] for p in data['branch'])} stable"]
     rows = sorted(data["special_points"] + data["other_special_points"],

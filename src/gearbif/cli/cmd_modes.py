@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from gearbif._version import __version__
+from gearbif.cli.outputs import check_output_file
 from gearbif.model.assembly import linear_model
 from gearbif.model.case import CaseError
 from gearbif.model.casefile import load_case
@@ -87,6 +88,7 @@ def format_table(case, modal) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.count < 1:
         raise CaseError(f"--count: must be a positive integer, got {args.count}")
+    check_output_file("--plot", args.plot, (".png",))
     case = load_case(args.case)
     modal = compute_modes(case)
     if args.plot:

@@ -10,9 +10,6 @@ with the figures in ``<stem>_files/``. The numbers go to ``<stem>.json``.
 from __future__ import annotations
 
 import argparse
-import os
-
-from gearbif.model.case import CaseError
 
 
 def register(subparsers) -> None:
@@ -32,12 +29,11 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gearbif.cli.outputs import check_output_file
     from gearbif.plotting.report import build_report
 
+    check_output_file("--out", args.out)
     fmt = args.fmt or ("md" if args.out.lower().endswith(".md") else "html")
-    folder = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(folder):
-        raise CaseError(f"--out: folder '{folder}' does not exist")
     result = build_report(args.results, args.out, fmt=fmt, title=args.title)
     print(f"report written to {result.path} ({result.figures} figures; numbers in {result.json_path})")
     return 0

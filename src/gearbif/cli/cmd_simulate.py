@@ -64,6 +64,17 @@ def check_coordinate_option(model, name: str) -> None:
         raise CaseError(f"--coordinate: {exc}".replace("--coordinate: coordinate: ", "--coordinate: ")) from None
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """``--out FILE`` and ``--plot`` (a .png file or a folder), before the run."""
+    from gearbif.cli.outputs import check_output_file, check_output_folder
+
+    check_output_file("--out", args.out)
+    if args.plot is not None and args.plot.lower().endswith(".png"):
+        check_output_file("--plot", args.plot)
+    else:
+        check_output_folder("--plot", args.plot)
+
+
 def positive_frequency(flag: str, value: float) -> float:
     if not (math.isfinite(value) and value > 0):
         raise CaseError(f"{flag}: must be a positive finite frequency in Hz, got {value:g}")
@@ -144,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
+    check_outputs(args)
     case = load_case(args.case)
     model = build_model(case)
     check_coordinate_option(model, args.coordinate)

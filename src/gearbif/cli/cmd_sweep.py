@@ -76,10 +76,11 @@ def _table(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gearbif.cli.outputs import check_output_file
     from gearbif.io.results import dumps_json, save_json, save_result
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
-    from gearbif.sweeps.sweep import frequency_sweep
+    from gearbif.sweeps.sweep import check_sweep_size, frequency_sweep
 
     positive_frequency("--from", args.f_from)
     positive_frequency("--to", args.f_to)
@@ -93,8 +94,14 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers: must be an integer >= 1, got {args.workers}")
     opts = options_from(args)
+    check_output_file("--out", args.out)
+    check_output_file("--plot", args.plot, (".png",))
+    check_output_file("--checkpoint", args.checkpoint, need_folder=False)
     case = load_case(args.case)
-    check_coordinate_option(build_model(case), args.coordinate)
+    model = build_model(case)
+    check_coordinate_option(model, args.coordinate)
+    check_sweep_size(args.points, 2 if args.direction == "both" else 1, model, opts,
+                     args.poincare_every, "--points")
     result = frequency_sweep(case, args.f_from, args.f_to, args.points, args.direction,
                              torque=args.torque, options=opts, coordinate=args.coordinate,
                              poincare_every=args.poincare_every, progress=not args.no_progress,

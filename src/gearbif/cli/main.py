@@ -25,7 +25,8 @@ Handlers do not catch errors caused by bad input: they raise
 :class:`gearbif.model.case.CaseError` / ``ValueError`` / ``OSError`` (including
 ``FileNotFoundError``) with a one-line message, and :func:`main` prints
 ``gearbif: error: <message>`` on stderr and returns 2, never a traceback.
-Argparse usage errors also return 2; ``KeyboardInterrupt`` returns 130 with one
+Argparse usage errors also return 2, with one line too (``gearbif CMD: error:
+<message> (see 'gearbif CMD -h')``, no usage block); ``KeyboardInterrupt`` returns 130 with one
 line; any other exception is a bug: one line ``gearbif: internal error: ...``
 and status 1. ``--debug`` (or the environment variable ``GEARBIF_DEBUG=1``)
 re-raises every exception with its traceback, for developers.
@@ -71,9 +72,17 @@ def load_command_modules(names: Sequence[str] = COMMAND_MODULES) -> list:
     return modules
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr (status 2), no usage block."""
+
+    def error(self, message: str):
+        text = " ".join(message.split())
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {text} (see '{self.prog} -h')\n")
+
+
 def build_parser(names: Sequence[str] = COMMAND_MODULES) -> argparse.ArgumentParser:
     """The top-level parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gearbif",
         description="Nonlinear dynamics of planetary gears (Masoumi et al. 2015 model).",
     )

@@ -21,6 +21,8 @@ import io
 import json
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import fields
 
 import numpy as np
@@ -189,20 +191,43 @@ def read_metadata(path) -> dict:
         return _read_meta(z, path)
 
 
+_READ_ERRORS = (KeyError, TypeError, ValueError, IndexError, AttributeError, EOFError, OSError,
+                zipfile.BadZipFile, zlib.error, RecursionError)
+"""What reading a damaged or foreign NPZ file can raise (json and Unicode errors are ValueErrors)."""
+
+
+def _damaged(path, exc) -> CaseError:
+    text = " ".join(str(exc).split())[:160]
+    return CaseError(f"result file '{path}': damaged or not a gearbif result file "
+                     f"({type(exc).__name__}: {text})")
+
+
 def _open_npz(path):
     path = os.fspath(path)
+    if not path.strip():
+        raise CaseError(f"result file {path!r}: needs a file name")
+    if os.path.isdir(path):
+        raise CaseError(f"result file '{path}': is a directory")
     try:
-        return np.load(path, allow_pickle=False)
+        z = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise CaseError(f"result file '{path}': not found") from None
-    except (ValueError, OSError) as exc:
-        raise CaseError(f"result file '{path}': not an NPZ result file ({exc})") from None
+    except _READ_ERRORS as exc:
+        raise _damaged(path, exc) from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise CaseError(f"result file '{path}': a single .npy array, not an NPZ result file")
+    return z
 
 
 def _read_meta(z, path) -> dict:
     if METADATA_KEY not in z.files:
         raise CaseError(f"result file '{path}': no gearbif metadata record")
-    meta = json.loads(z[METADATA_KEY].tobytes().decode("utf-8"))
+    try:
+        meta = json.loads(z[METADATA_KEY].tobytes().decode("utf-8"))
+    except _READ_ERRORS as exc:
+        raise _damaged(path, exc) from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("result"), dict):
+        raise CaseError(f"result file '{path}': the metadata record is not a gearbif record")
     if meta.get("format") not in (SIMULATION_FORMAT, SWEEP_FORMAT):
         raise CaseError(f"result file '{path}': unknown format {meta.get('format')!r}")
     if meta.get("format_version") != FORMAT_VERSION:
@@ -211,14 +236,61 @@ def _read_meta(z, path) -> dict:
     return meta
 
 
+def _shape(arrays: dict, name: str, shape: tuple) -> None:
+    a = arrays[name]
+    if a.shape != shape:
+        raise CaseError(f"array '{name}' has shape {a.shape}, expected {shape}")
+
+
+def _check_simulation(r: SimulationResult, arrays: dict) -> None:
+    """Array shapes agree with each other and with the names (one line naming the array)."""
+    k, n, nm = len(r.t), len(r.dof_names), len(r.mesh_names)
+    for name, shape in (("t", (k,)), ("q", (k, n)), ("v", (k, n)), ("radii", (n,)),
+                        ("mesh_deflection", (k, nm)), ("mesh_force", (k, nm)),
+                        ("contact", (k, nm)), ("final_q", (n,)), ("final_v", (n,))):
+        _shape(arrays, name, shape)
+    ne = len(arrays["event_time"])
+    for name in ("event_mesh", "event_before", "event_after"):
+        _shape(arrays, name, (ne,))
+
+
+def _check_sweep(r: SweepResult, arrays: dict) -> None:
+    nv, n, nm = len(r.values), len(r.dof_names), len(r.mesh_names)
+    _shape(arrays, "values", (nv,))
+    per_mesh, per_dof = ("separated_fraction", "back_fraction"), ("final_q", "final_v")
+    for b in r.branches:
+        k = len(b.rms)
+        if k > nv or len(b.status) != k or len(b.start) != k:
+            raise CaseError(f"branch '{b.direction}' has {k} points, {len(b.status)} statuses "
+                            f"and {len(b.start)} starts for {nv} grid values")
+        for name in ARRAY_FIELDS:
+            a = arrays[f"{b.direction}.{name}"]
+            want = ((k, nm) if name in per_mesh else (k, n) if name in per_dof
+                    else (k,) + a.shape[1:] if name.startswith("poincare") else (k,))
+            _shape(arrays, f"{b.direction}.{name}", want)
+
+
 def load_result(path):
-    """Read a file written by :func:`save_result`: a SimulationResult or SweepResult."""
+    """Read a file written by :func:`save_result`: a SimulationResult or SweepResult.
+
+    A damaged, truncated or foreign file is refused with one line naming it
+    (CaseError), whatever part of it is broken.
+    """
     with _open_npz(path) as z:
         meta = _read_meta(z, path)
-        arrays = {name: z[name] for name in z.files if name != METADATA_KEY}
-    if meta["format"] == SIMULATION_FORMAT:
-        return _simulation_from(arrays, meta["result"])
-    return _sweep_from(arrays, meta["result"], meta["case_toml"])
+        try:
+            arrays = {name: z[name] for name in z.files if name != METADATA_KEY}
+            if meta["format"] == SIMULATION_FORMAT:
+                result = _simulation_from(arrays, meta["result"])
+                _check_simulation(result, arrays)
+            else:
+                result = _sweep_from(arrays, meta["result"], meta["case_toml"])
+                _check_sweep(result, arrays)
+        except CaseError as exc:
+            raise CaseError(f"result file '{path}': {exc}") from None
+        except _READ_ERRORS as exc:
+            raise _damaged(path, exc) from None
+    return result
 
 
 def _json_number(x):

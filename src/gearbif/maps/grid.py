@@ -18,8 +18,27 @@ import math
 from dataclasses import dataclass
 
 from ..model.case import Case, CaseError
+from ..sweeps.sweep import format_bytes
 
 FREQUENCY_UNITS = ("hz", "rpm")
+MAX_MAP_POINTS = 200_000
+"""Largest map (points, up and down sweeps counted): every finished point stays in memory."""
+POINT_MEMORY_BYTES = 16_000
+"""Memory of one loaded point record (measured: about 13 kB on the built-in cases)."""
+POINT_FILE_BYTES = 4_000
+"""Size of one point file (measured: 3.5-4 kB on the built-in cases)."""
+
+
+def check_map_size(n_torques: int, n_frequencies: int, name: str = "grid") -> None:
+    """Refuse a grid of more than :data:`MAX_MAP_POINTS` points, with what it would take."""
+    points = 2 * int(n_torques) * int(n_frequencies)
+    if points > MAX_MAP_POINTS:
+        raise CaseError(
+            f"{name}: {n_frequencies} frequencies x {n_torques} torques give {points} map "
+            f"points (up and down sweeps), more than the limit of {MAX_MAP_POINTS} (they would "
+            f"need about {format_bytes(points * POINT_MEMORY_BYTES)} of memory and "
+            f"{format_bytes(points * POINT_FILE_BYTES)} of point files); split the map or use fewer "
+            f"points")
 
 
 def parse_range(text, name: str, positive: bool = False) -> tuple[float, float, int]:
@@ -27,7 +46,8 @@ def parse_range(text, name: str, positive: bool = False) -> tuple[float, float, 
 
     Rules: A and B finite numbers, N an integer >= 1, A < B when N > 1 and
     A == B when N == 1; with ``positive`` both must be > 0. Every failure is
-    a one-line :class:`CaseError` that starts with ``name``.
+    a one-line :class:`CaseError` that starts with ``name`` (the size of a
+    whole map is checked by :func:`check_map_size`).
     """
     if not isinstance(text, str):
         raise CaseError(f"{name}: expected a range A:B:N, got {text!r}")
@@ -113,8 +133,17 @@ class MapGrid:
     sun_speed_rpm: tuple[float, ...] | None = None
 
     def __post_init__(self):
-        f = tuple(float(x) for x in self.mesh_frequency_hz)
-        t = tuple(float(x) for x in self.torque)
+        try:
+            check_map_size(len(self.torque), len(self.mesh_frequency_hz))
+            f = tuple(float(x) for x in self.mesh_frequency_hz)
+            t = tuple(float(x) for x in self.torque)
+            rpm = (None if self.sun_speed_rpm is None
+                   else tuple(float(x) for x in self.sun_speed_rpm))
+        except CaseError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise CaseError(f"grid: frequencies, torques and speeds must be lists of numbers "
+                            f"({exc})") from None
         if not f or not all(math.isfinite(x) and x > 0 for x in f):
             raise CaseError("grid.mesh_frequency_hz: needs positive finite frequencies")
         if not t or not all(math.isfinite(x) for x in t):
@@ -125,10 +154,10 @@ class MapGrid:
             raise CaseError(f"grid.frequency_unit: must be 'hz' or 'rpm', got {self.frequency_unit!r}")
         object.__setattr__(self, "mesh_frequency_hz", f)
         object.__setattr__(self, "torque", t)
-        if self.sun_speed_rpm is not None:
-            rpm = tuple(float(x) for x in self.sun_speed_rpm)
-            if len(rpm) != len(f):
-                raise CaseError("grid.sun_speed_rpm: needs one speed per mesh frequency")
+        if rpm is not None:
+            if len(rpm) != len(f) or not all(math.isfinite(x) and x > 0 for x in rpm):
+                raise CaseError("grid.sun_speed_rpm: needs one positive finite speed per mesh "
+                                "frequency")
             object.__setattr__(self, "sun_speed_rpm", rpm)
 
     @classmethod
@@ -139,13 +168,16 @@ class MapGrid:
             raise CaseError("map: give exactly one of --mesh-frequency A:B:N (Hz) and --rpm A:B:N")
         if torque is None:
             raise CaseError("map: --torque A:B:N is required")
-        tv = range_values(*parse_range(torque, "--torque"))
+        t_range = parse_range(torque, "--torque")
+        flag, spec = ("--rpm", rpm) if rpm is not None else ("--mesh-frequency", mesh_frequency)
+        f_range = parse_range(spec, flag, positive=True)
+        check_map_size(t_range[2], f_range[2], f"{flag} x --torque")
+        tv = range_values(*t_range)
         if rpm is not None:
-            speeds = range_values(*parse_range(rpm, "--rpm", positive=True))
+            speeds = range_values(*f_range)
             freqs = tuple(mesh_frequency_from_rpm(s, case) for s in speeds)
             return cls(freqs, tv, rpm, torque, "rpm", speeds)
-        freqs = range_values(*parse_range(mesh_frequency, "--mesh-frequency", positive=True))
-        return cls(freqs, tv, mesh_frequency, torque, "hz", None)
+        return cls(range_values(*f_range), tv, mesh_frequency, torque, "hz", None)
 
     @property
     def shape(self) -> tuple[int, int]:

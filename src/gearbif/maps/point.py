@@ -51,8 +51,7 @@ import numpy as np
 
 from ..integrate.result import SimulationOptions
 from ..model.case import CaseError
-
-POINT_FORMAT = "gearbif-map-point"
+from .point_file import POINT_FORMAT
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ Scheduling is one short loop: the next point of every chain is submitted to a
 ``concurrent.futures`` executor; whenever one finishes
 (``wait(..., return_when=FIRST_COMPLETED)``) the main process writes it to the
 store and submits the next point of that chain. The executor is a spawn
-``ProcessPoolExecutor`` (default: one worker per core), the executor of a Dask
+``ProcessPoolExecutor`` (default: one worker per core; its workers exit when
+the main process dies, see :mod:`gearbif.sweeps.worker_guard`), the executor of a Dask
 ``distributed.Client`` (``client.get_executor()``), or any executor you pass.
 
 Where the response is torque-proportional (:mod:`gearbif.maps.scaled`), only
@@ -36,8 +37,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..model.case import Case, CaseError
+from ..sweeps.worker_guard import die_with_parent
 from .grid import MapGrid
-from .point import MapOptions, compute_point
+from .point import MapOptions, _model, compute_point
 from .store import DIRECTIONS, MapStore, StoreError, load_points, new_manifest, read_manifest
 
 MAP_FORMAT = "gearbif-map"
@@ -119,14 +121,36 @@ def _resume_positions(done: dict, grid: MapGrid, out_dir) -> dict:
 
 
 def _check_loaded(done: dict, grid: MapGrid, out_dir) -> None:
+    """Loaded points lie on the grid, at its values, at their place in their sweep."""
     nt, nf = grid.shape
     for (ti, d, fi), rec in done.items():
+        name = f"t{ti:04d}_{d}_f{fi:04d}"
         if ti >= nt or fi >= nf:
-            raise StoreError(f"store '{out_dir}': point t{ti:04d}_{d}_f{fi:04d} lies outside the grid")
+            raise StoreError(f"store '{out_dir}': point {name} lies outside the grid")
         if (rec.get("mesh_frequency_hz") != grid.mesh_frequency_hz[fi]
                 or rec.get("torque") != grid.torque[ti]):
-            raise StoreError(f"store '{out_dir}': point t{ti:04d}_{d}_f{fi:04d} was computed at "
+            raise StoreError(f"store '{out_dir}': point {name} was computed at "
                              f"other values than the grid's")
+        position = chain_order(nf, d).index(fi)
+        if rec.get("chain_position") != position:
+            raise StoreError(f"store '{out_dir}': point file {name}.json is damaged: field "
+                             f"'chain_position' must be {position} (its place in the {d} sweep), "
+                             f"got {rec.get('chain_position')!r}; delete it (and the later points "
+                             f"of its sweep) to recompute that point")
+
+
+def validate_request(model, grid: MapGrid) -> None:
+    """Refuse (CaseError) a grid the model cannot compute, before any store is written.
+
+    Every mesh frequency and torque goes through the checks of the simulation
+    (:meth:`GearModel.args`, e.g. a torque outside a stiffness table) and the
+    static equilibrium at every torque (where each sweep starts) must exist.
+    """
+    for f in grid.mesh_frequency_hz:
+        model.par(f, grid.torque[0])
+    for t in grid.torque:
+        model.args(grid.mesh_frequency_hz[0], t)
+        model.equilibrium_state(t)
 
 
 def _record(point: dict, grid: MapGrid, ti: int, d: str, fi: int, k: int, run_id: str) -> dict:
@@ -155,7 +179,8 @@ def _open_executor(workers, scheduler, n_chains: int):
             ex = cf.ThreadPoolExecutor(max_workers=1)
             return ex, "in-process", lambda wait: ex.shutdown(wait=True, cancel_futures=True), 0
         n = max(1, min(n, n_chains))  # more workers than chains would idle
-        ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                    initializer=die_with_parent, initargs=(os.getpid(),))
         return (ex, f"process pool ({n} workers)",
                 lambda wait: ex.shutdown(wait=wait, cancel_futures=True), n)
     if isinstance(scheduler, cf.Executor):  # the caller's: left running
@@ -255,8 +280,11 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
         raise CaseError(f"--workers: must be an integer >= 0, got {workers!r}")
     case = _as_case(case)
     opts = options or MapOptions()
+    if not isinstance(opts, MapOptions):
+        raise CaseError(f"options: expected MapOptions, got {type(opts).__name__}")
     case_toml = dumps_case(case)
     wall = time.perf_counter()
+    validate_request(_model(case_toml), grid)  # before anything is written
     manifest = new_manifest(case_toml, grid.to_dict(), opts.to_dict(), command_line)
     own_client = None
     if isinstance(scheduler, str):  # connect first: a bad address must not create a store
@@ -277,17 +305,17 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
 
 def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, progress):
     """The scheduling loop (see the module docstring); returns the points and counters."""
-    from .point import _model
     from .scaled import scaling_plan, scaled_record
 
+    model = _model(case_toml)
+    plan, scaling_reasons = scaling_plan(model, grid, opts.torque_scaling)
     with MapStore.open(out_dir, manifest, resume=resume) as store:
-        done = store.load_points()
+        done = store.load_points(model.n, model.mesh_names)
         _check_loaded(done, grid, out_dir)
         positions = _resume_positions(done, grid, out_dir)
         loaded = len(done)
         nt, nf = grid.shape
         run_id = uuid.uuid4().hex
-        plan, scaling_reasons = scaling_plan(_model(case_toml), grid, opts.torque_scaling)
         # chains of other torques are scaled from the reference torque's until the law fails
         scaled_chains = set()
         if plan is not None:
@@ -394,8 +422,14 @@ def read_map(out_dir) -> MapResult:
     manifest = read_manifest(out_dir)
     grid = MapGrid.from_dict(manifest["grid"])
     opts = MapOptions.from_dict(manifest["options"])
-    case = loads_case(manifest["case_toml"], f"{Path(out_dir) / 'manifest.json'}")
-    done = load_points(out_dir)
+    case_toml = manifest["case_toml"]
+    case = loads_case(case_toml, f"{Path(out_dir) / 'manifest.json'}")
+    try:
+        model = _model(case_toml)
+        n_free, mesh_names = model.n, model.mesh_names
+    except CaseError:  # a stored case this gearbif cannot build: check what does not need it
+        n_free = mesh_names = None
+    done = load_points(out_dir, n_free, mesh_names)
     _check_loaded(done, grid, out_dir)
     return _result(done, grid, opts, case.name, str(out_dir),
                    {"loaded": len(done), "computed": 0, "workers": 0, "executor": "none",

@@ -30,13 +30,14 @@ from pathlib import Path
 
 from .._version import __version__
 from ..model.case import CaseError
+from ..sweeps.fields import FieldError, check_finite_everywhere, mapping, required, string
+from .point_file import DIRECTIONS, check_point_record
 
 STORE_FORMAT = "gearbif-map-store"
 STORE_FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 POINTS = "points"
 LOCK = "lock"
-DIRECTIONS = ("up", "down")
 POINT_RE = re.compile(r"^t(\d{4,})_(up|down)_f(\d{4,})\.json$")
 IDENTITY_KEYS = ("format", "format_version", "case_toml", "grid", "options")
 """Manifest entries that must match to resume a store (the rest is provenance)."""
@@ -134,13 +135,21 @@ def read_manifest(out_dir: str | os.PathLike) -> dict:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise StoreError(f"store '{out_dir}': no map here ({MANIFEST} not found)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise StoreError(f"store '{out_dir}': {MANIFEST} is unreadable ({exc})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise StoreError(f"store '{out_dir}': {MANIFEST} is unreadable ({type(exc).__name__}: "
+                         f"{str(exc)[:120]})") from None
     if not isinstance(data, dict) or data.get("format") != STORE_FORMAT:
         raise StoreError(f"store '{out_dir}': {MANIFEST} is not a gearbif map store")
     if data.get("format_version") != STORE_FORMAT_VERSION:
         raise StoreError(f"store '{out_dir}': format version {data.get('format_version')!r} is not "
                          f"supported (this gearbif reads version {STORE_FORMAT_VERSION})")
+    try:
+        check_finite_everywhere(data)
+        string(required(data, "case_toml"), "case_toml")
+        mapping(required(data, "grid"), "grid")
+        mapping(required(data, "options"), "options")
+    except FieldError as exc:
+        raise StoreError(f"store '{out_dir}': {MANIFEST} is damaged: {exc}") from None
     return data
 
 
@@ -254,13 +263,15 @@ class MapStore:
                     pass
         return n
 
-    def load_points(self) -> dict:
-        return load_points(self.path)
+    def load_points(self, n_free: int | None = None, mesh_names=None) -> dict:
+        return load_points(self.path, n_free, mesh_names)
 
     def write_point(self, record: dict) -> Path:
         """Write one finished point atomically; refuses to overwrite a finished point."""
         path = self.points_dir / point_filename(record["torque_index"], record["direction"],
                                                 record["frequency_index"])
+        if path.exists() and not path.is_file():
+            raise _damaged(self.path, path.name, "is not a regular file")
         if path.exists():
             raise StoreError(f"store '{self.path}': point {path.name} is already finished "
                              f"(a finished point is never recomputed)")
@@ -278,13 +289,16 @@ class MapStore:
         self.close()
 
 
-def load_points(out_dir: str | os.PathLike) -> dict:
+def load_points(out_dir: str | os.PathLike, n_free: int | None = None, mesh_names=None) -> dict:
     """Finished points of a store: ``{(torque_index, direction, frequency_index): record}``.
 
-    Only files named like :func:`point_filename` count; temporary files of
-    interrupted writes and anything else are ignored. A point file that cannot
-    be read (which atomic writing rules out, so only outside damage) is a
-    StoreError naming the file.
+    Only names like :func:`point_filename` count; temporary files of
+    interrupted writes and anything else are ignored. A point file that
+    cannot be read, is not a regular file, or has a field of the wrong type or
+    value (which atomic writing rules out, so only outside damage) is a
+    StoreError naming the file and the field (see
+    :func:`gearbif.maps.point_file.check_point_record`; ``n_free`` and
+    ``mesh_names`` of the store's case check the final state and the meshes).
     """
     pdir = Path(out_dir) / POINTS
     out = {}
@@ -292,17 +306,34 @@ def load_points(out_dir: str | os.PathLike) -> dict:
         return out
     for p in sorted(pdir.iterdir()):
         m = POINT_RE.match(p.name)
-        if m is None or not p.is_file():
+        if m is None:
             continue
         key = (int(m.group(1)), m.group(2), int(m.group(3)))
-        try:
-            rec = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise StoreError(f"store '{out_dir}': point file {p.name} is damaged ({exc}); "
-                             f"delete it to recompute that point") from None
-        if not isinstance(rec, dict) or (rec.get("torque_index"), rec.get("direction"),
-                                         rec.get("frequency_index")) != key:
-            raise StoreError(f"store '{out_dir}': point file {p.name} does not hold that point; "
-                             f"delete it to recompute that point")
-        out[key] = rec
+        out[key] = read_point_file(p, key, out_dir, n_free, mesh_names)
     return out
+
+
+def _damaged(out_dir, name: str, problem: str) -> StoreError:
+    return StoreError(f"store '{out_dir}': point file {name} {problem}; delete it (and the later "
+                      f"points of its sweep) to recompute that point")
+
+
+def read_point_file(path: Path, key: tuple, out_dir, n_free: int | None = None,
+                    mesh_names=None) -> dict:
+    """One point file, checked field by field (StoreError naming the file and the field)."""
+    if not path.is_file():
+        kind = "a directory" if path.is_dir() else "not a regular file"
+        raise _damaged(out_dir, path.name, f"is {kind}")
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise _damaged(out_dir, path.name, f"is damaged ({type(exc).__name__}: "
+                                           f"{str(exc)[:120]})") from None
+    try:
+        check_point_record(rec, n_free, mesh_names)
+    except FieldError as exc:
+        raise _damaged(out_dir, path.name, f"is damaged: {exc}") from None
+    if (rec["torque_index"], rec["direction"], rec["frequency_index"]) != key:
+        raise _damaged(out_dir, path.name, "does not hold that point (torque_index, direction, "
+                                           "frequency_index differ from the name)")
+    return rec

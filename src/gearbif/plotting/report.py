@@ -14,8 +14,9 @@ Accepted inputs (dispatched on type)
 - :class:`~gearbif.sweeps.SweepResult`;
 - :class:`~gearbif.maps.MapResult` or a map store directory;
 - :class:`~gearbif.bifurcation.GearBranch`, a branch JSON file written by
-  :func:`branch_document` (``gearbif run``), or a diagram object with a
-  ``branches`` attribute;
+  :func:`branch_document` (``gearbif run``) or by ``gearbif continue --out``
+  (every branch of a ``--diagram``; :mod:`gearbif.io.branches`), or a diagram
+  object with a ``branches`` attribute;
 - ``.npz`` result files (:func:`gearbif.io.load_result`);
 - a ``gearbif run`` output directory (its ``run.json`` lists the rest).
 
@@ -32,20 +33,16 @@ import base64
 import datetime as _dt
 import html
 import json
-import math
 import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from .._version import __version__
 from ..model.case import Case, CaseError
 from . import report_sections as rs
 
 REPORT_FORMAT = "gearbif.report"
-BRANCH_FORMAT = "gearbif.orbit-branch"
 RUN_FORMAT = "gearbif.run"
 FORMATS = ("html", "md")
 
@@ -93,44 +90,10 @@ class _Inputs:
 
 
 # --------------------------------------------------------------------------- JSON helpers
+from ..io.branches import (BRANCH_FORMAT, CONTINUATION_FORMAT,  # noqa: E402,F401  (re-exported)
+                           branch_document, branches_from_document, load_branch,
+                           read_json_file)
 from ..maps.point import jsonable  # noqa: E402  (re-exported: the report's JSON hygiene)
-
-
-def branch_document(branch, case=None, options=None, command_line=None) -> dict:
-    """JSON document of a GearBranch with provenance (read back by :func:`load_branch`)."""
-    from ..model.casefile import dumps_case
-
-    doc = {"format": BRANCH_FORMAT, "format_version": 1, "gearbif_version": __version__,
-           "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-           "command_line": None if command_line is None else [str(a) for a in command_line],
-           "case_toml": None if case is None else dumps_case(case),
-           "options": None if options is None else jsonable(getattr(options, "__dict__", options))}
-    doc.update(jsonable(branch.to_dict()))
-    return doc
-
-
-def load_branch(doc: dict):
-    """A :class:`~gearbif.bifurcation.GearBranch` from :func:`branch_document` output."""
-    from ..bifurcation import GearBranch, GearSpecialPoint
-
-    pts = doc.get("branch", [])
-
-    def col(k, dtype=float):
-        return np.array([np.nan if p[k] is None else p[k] for p in pts], dtype=dtype)
-    sps = []
-    for s in doc.get("special_points", []):
-        mu = s.get("multiplier")
-        sps.append(GearSpecialPoint(
-            kind=s["kind"], mesh_frequency_hz=s["mesh_frequency_hz"], torque=s["torque"],
-            bracket=tuple(s.get("bracket", ())), rms=np.nan if s.get("rms") is None else s["rms"],
-            mesh=s.get("mesh"), side=s.get("side"),
-            multiplier=None if mu is None else complex(mu[0], mu[1]), index=s.get("index", 0)))
-    return GearBranch(case_name=doc.get("case", ""), parameter=doc["parameter"],
-                      period_k=int(doc.get("period", 1)), mesh_frequency_hz=col("mesh_frequency_hz"),
-                      torque=col("torque"), rms=col("rms"), stable=col("stable", bool),
-                      spectral_radius=col("spectral_radius"), states=np.empty((len(pts), 0)),
-                      special_points=tuple(sps), status=doc.get("status", ""),
-                      stop_reason=doc.get("stop_reason", ""), counters=doc.get("counters", {}))
 
 
 # --------------------------------------------------------------------------- input dispatch
@@ -153,15 +116,20 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
     from ..model.casefile import builtin_case_names, load_case
 
     src = os.fspath(raw)
+    if not src.strip():
+        raise CaseError(f"results: an empty name ({src!r}) is not a file, directory or case")
     if p.is_dir():
         if (p / "run.json").is_file():
-            _collect_run(acc, json.loads((p / "run.json").read_text(encoding="utf-8")), p)
+            _collect_run(acc, _json_object(p / "run.json", str(p / "run.json")), p)
         elif (p / "manifest.json").is_file():
             from ..maps import read_manifest, read_map
 
             acc.maps.append((read_map(p), src, read_manifest(p).get("case_toml")))
         else:
             raise CaseError(f"{src}: not a gearbif run or map directory (no run.json or manifest.json)")
+    elif p.exists() and not p.is_file():
+        raise CaseError(f"{src}: not a regular file (give .npz or .json result files, a map or "
+                        "run directory, a case file or name)")
     elif p.suffix.lower() == ".npz":
         from ..io import load_result, read_metadata
 
@@ -172,26 +140,32 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
             _add_case(acc, case, src)
         _collect(acc, res, src)
     elif p.suffix.lower() == ".json" and p.is_file():
-        try:
-            doc = json.loads(p.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise CaseError(f"{src}: not a JSON file ({exc})") from None
+        doc = read_json_file(p)
         fmt = doc.get("format") if isinstance(doc, dict) else None
-        if fmt == BRANCH_FORMAT:
-            if doc.get("case_toml"):
-                _add_case(acc, _case_from_toml(doc["case_toml"], src), src)
-            acc.branches.append((load_branch(doc), src))
+        if fmt in (BRANCH_FORMAT, CONTINUATION_FORMAT):
+            branches, toml = branches_from_document(doc, src)
+            if toml:
+                _add_case(acc, _case_from_toml(toml, src), src)
+            acc.branches += [(b, src) for b in branches]
         elif fmt == RUN_FORMAT:
             _collect_run(acc, doc, p.parent)
         else:
             raise CaseError(f"{src}: not a result the report reads (format {fmt!r}; give .npz "
-                            "result files, map directories, branch JSON or a run directory)")
+                            "result files, map directories, branch JSON (gearbif run, gearbif "
+                            "continue --out) or a run directory)")
     elif p.suffix.lower() == ".toml" or p.is_file():
         _add_case(acc, load_case(p), src)
     elif not p.exists() and src in builtin_case_names():
         _add_case(acc, load_case(src), f"built-in case {src}")
     else:
         raise CaseError(f"{src}: no such file or directory")
+
+
+def _json_object(path: Path, src: str) -> dict:
+    doc = read_json_file(path)
+    if not isinstance(doc, dict):
+        raise CaseError(f"{src}: not a gearbif run file (not a JSON object)")
+    return doc
 
 
 def example_source(entry: dict) -> str:

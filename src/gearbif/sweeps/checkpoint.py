@@ -23,6 +23,7 @@ import json
 import os
 
 from ..model.case import CaseError
+from .fields import FieldError, integer, mapping, string
 
 FORMAT = "gearbif.sweep-checkpoint"
 FORMAT_VERSION = 1
@@ -55,6 +56,10 @@ class SweepCheckpoint:
     def open(cls, path, header: dict) -> "SweepCheckpoint":
         """Open ``path`` for appending: create it, or read and check an existing one."""
         path = os.fspath(path)
+        if not path.strip():
+            raise CaseError(f"checkpoint: needs a file name, got {path!r}")
+        if os.path.isdir(path):
+            raise CaseError(f"checkpoint {path}: is a directory, not a file")
         records: list[dict] = []
         good_bytes = 0
         if os.path.exists(path) and os.path.getsize(path) > 0:
@@ -66,6 +71,9 @@ class SweepCheckpoint:
             except (json.JSONDecodeError, UnicodeDecodeError):
                 raise CaseError(f"checkpoint {path}: not a gearbif sweep checkpoint "
                                 f"(first line is not JSON)") from None
+            except RecursionError:
+                raise CaseError(f"checkpoint {path}: not a gearbif sweep checkpoint "
+                                f"(first line nested too deep)") from None
             if not isinstance(head, dict) or head.get("format") != FORMAT:
                 raise CaseError(f"checkpoint {path}: not a gearbif sweep checkpoint")
             if head.get("format_version") != FORMAT_VERSION:
@@ -76,14 +84,21 @@ class SweepCheckpoint:
                 raise CaseError(f"checkpoint {path}: written for a different sweep ({diff}); "
                                 f"use another checkpoint file or delete this one")
             good_bytes = len(lines[0]) + 1
-            for line in lines[1:]:
+            for number, line in enumerate(lines[1:], start=2):
                 if not line.strip():
                     good_bytes += len(line) + 1
                     continue
                 try:
                     rec = json.loads(line)
-                except (json.JSONDecodeError, UnicodeDecodeError):
+                except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
                     break  # a torn last write: drop it and everything after
+                try:
+                    mapping(rec, "(the record)")
+                    string(rec.get("direction"), "direction", choices=("up", "down"))
+                    integer(rec.get("index"), "index", minimum=0)
+                except FieldError as exc:
+                    raise CaseError(f"checkpoint {path}: line {number} is damaged: "
+                                    f"{exc}; delete the checkpoint to start the sweep over") from None
                 records.append(rec)
                 good_bytes += len(line) + 1
             good_bytes = min(good_bytes, len(raw))

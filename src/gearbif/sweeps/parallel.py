@@ -15,7 +15,9 @@ of a parent that may hold threads. The forkserver preloads
 simulation once in the server (loading the numba kernels from their cache, or
 compiling them if the cache is cold or stale), so every worker forked from it
 starts warm, and later pools of the same session reuse the server. With
-``spawn`` each worker warms up in its initializer.
+``spawn`` each worker warms up in its initializer. The fork server and the
+workers exit when the main process dies (:mod:`gearbif.sweeps.worker_guard`;
+the server preloads :mod:`gearbif.sweeps._forkserver_guard` first).
 
 As with any spawn/forkserver pool, a script that calls :func:`parallel_sweeps`
 must guard its entry point with ``if __name__ == "__main__":`` (the workers
@@ -32,8 +34,10 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
 from ..model.case import CaseError
 from .sweep import SweepSpec, assemble, open_checkpoint, progress_bar, run_branch, run_sweep
+from .worker_guard import guarded_initializer
 
 WARMUP_MODULE = "gearbif.sweeps._warmup"
+GUARD_MODULE = "gearbif.sweeps._forkserver_guard"
 _QUEUE = None  # set in each worker by _init_worker
 
 
@@ -57,7 +61,7 @@ def _context(name: str | None):
         raise CaseError(f"mp_context: start method '{name}' not available here ({', '.join(methods)})")
     ctx = mp.get_context(name)
     if name == "forkserver":
-        ctx.set_forkserver_preload(["__main__", WARMUP_MODULE])
+        ctx.set_forkserver_preload([GUARD_MODULE, "__main__", WARMUP_MODULE])
     return ctx
 
 
@@ -155,7 +159,8 @@ def _pool_loop(specs, tasks, records, remaining, ckpts, n_workers, mp_context, p
     q = ctx.Queue()
     warm = ctx.get_start_method() != "forkserver"
     pool = ProcessPoolExecutor(max_workers=min(n_workers, len(pending)), mp_context=ctx,
-                               initializer=_init_worker, initargs=(q, warm))
+                               initializer=guarded_initializer,
+                               initargs=(os.getpid(), _init_worker, (q, warm)))
     try:
         futures = {pool.submit(_run_task, t, specs[tasks[t][0]], tasks[t][1], list(records[t])): t
                    for t in sorted(pending)}

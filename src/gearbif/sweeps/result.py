@@ -113,6 +113,48 @@ def point_record(result: SimulationResult, *, index: int, direction: str, coordi
     }
 
 
+def check_point_record(rec: dict, *, parameter: str, value: float, n_free: int, n_mesh: int,
+                       n_poincare: int) -> dict:
+    """Check every field of a point record read back (checkpoint); FieldError naming the first bad one.
+
+    ``value`` is the swept parameter's grid value at the record's index. NaN
+    is allowed where :func:`point_record` writes it (a failed point's
+    measurements, the rate of a coordinate that has none).
+    """
+    from . import fields as F
+
+    def num(key, nan=False, minimum=None):
+        x = F.required(rec, key)
+        if nan and isinstance(x, float) and x != x:
+            return x
+        return F.number(x, key, minimum=minimum)
+
+    def nums(key, length, nan):
+        for i, x in enumerate(F.sequence(F.required(rec, key), key, length=length)):
+            if not (nan and isinstance(x, float) and x != x):
+                F.number(x, f"{key}[{i}]")
+
+    for key in PARAMETERS:
+        num(key)
+    if rec[parameter] != value:
+        raise F.FieldError(parameter, f"must be the grid value {value!r} at index {rec['index']}, "
+                                      f"got {rec[parameter]!r}")
+    ok = F.string(F.required(rec, "status"), "status") == "ok"
+    F.string(F.required(rec, "start"), "start", choices=("equilibrium", "previous"))
+    for key in ("rms", "peak_to_peak", "mean"):
+        num(key, nan=not ok, minimum=None if key == "mean" else 0.0)
+    nums("poincare", n_poincare if ok else None, nan=not ok)   # a failed run may be cut short
+    nums("poincare_velocity", n_poincare if ok else None, nan=True)
+    for key in ("separated_fraction", "back_fraction"):
+        nums(key, n_mesh, nan=not ok)
+    nums("final_q", n_free, nan=True)
+    nums("final_v", n_free, nan=True)
+    for key in ("rhs_evaluations", "steps", "rejected_steps", "events"):
+        F.integer(F.required(rec, key), key, minimum=0)
+    num("seconds", minimum=0.0)
+    return rec
+
+
 # --------------------------------------------------------------------------- one direction
 ARRAY_FIELDS = {  # field -> dtype of the stacked array
     "mesh_frequency_hz": np.float64, "torque": np.float64, "rms": np.float64,

@@ -40,10 +40,15 @@ from ..model.casefile import dumps_case
 from ..model.gear_model import build_model
 from .checkpoint import SweepCheckpoint
 from .result import (DIRECTIONS, SweepBranch, SweepResult, branch_counters,
-                     check_coordinate, point_record, summary_status)
+                     check_coordinate, check_point_record, point_record, summary_status)
 
 SWEEP_OPTIONS = SimulationOptions()
 """Default per-point options: the paper's 950 transient + 50 recorded periods, 100 samples each."""
+SWEEP_MEMORY_LIMIT = 2e9
+"""Largest estimated memory [bytes] of a sweep's point records (see :func:`sweep_memory`)."""
+BYTES_PER_NUMBER = 53
+"""Memory per recorded number of a point: 45 bytes in the Python record (measured with
+tracemalloc on the built-in cases) plus 8 in the stacked array of the result."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +121,45 @@ def _finite(value, name: str, positive: bool = False) -> float:
     return x
 
 
+def format_bytes(n: float) -> str:
+    """``3.2 GB``, ``850 MB``, ``12 kB`` (decimal units)."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def point_numbers(model, options: SimulationOptions, poincare_every: int) -> int:
+    """Numbers in one point record: Poincare samples and rates, contact fractions, end state."""
+    strobe = -(-options.periods // poincare_every)
+    return 2 * strobe + 2 * model.n_mesh + 2 * model.n + 12
+
+
+def sweep_memory(points: int, n_branches: int, model, options: SimulationOptions,
+                 poincare_every: int) -> float:
+    """Estimated memory [bytes] of the point records of a sweep (they all stay in memory)."""
+    return float(points) * n_branches * point_numbers(model, options, poincare_every) \
+        * BYTES_PER_NUMBER
+
+
+def check_sweep_size(points: int, n_branches: int, model, options: SimulationOptions,
+                     poincare_every: int, name: str = "points") -> None:
+    """Refuse (CaseError) a sweep whose records would exceed :data:`SWEEP_MEMORY_LIMIT`.
+
+    The one-line message gives the estimate, the limit, the largest number of
+    points that fits with these options and the mesh periods it would integrate.
+    """
+    need = sweep_memory(points, n_branches, model, options, poincare_every)
+    if need <= SWEEP_MEMORY_LIMIT:
+        return
+    most = int(SWEEP_MEMORY_LIMIT // sweep_memory(1, n_branches, model, options, poincare_every))
+    periods = float(points) * n_branches * (options.transient_periods + options.periods)
+    raise CaseError(f"{name}: {points} points would hold about {format_bytes(need)} of point "
+                    f"records in memory (and integrate {periods:.3g} mesh periods), more than the "
+                    f"limit of {format_bytes(SWEEP_MEMORY_LIMIT)}: use at most {most} points with "
+                    f"these options (fewer periods or a larger poincare_every hold less)")
+
+
 def _grid(lo, hi, points, names, positive) -> tuple[float, ...]:
     lo = _finite(lo, names[0], positive)
     hi = _finite(hi, names[1], positive)
@@ -145,6 +189,8 @@ def frequency_sweep_spec(case, f_from, f_to, points, *, direction="up", torque=N
                          checkpoint=None) -> SweepSpec:
     """Validated :class:`SweepSpec` of a mesh-frequency sweep over linspace(f_from, f_to, points)."""
     model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every, checkpoint)
+    check_sweep_size(_positive_int(points, "points"), 2 if direction == "both" else 1, model,
+                     opts, every)
     values = _grid(f_from, f_to, points, ("f_from", "f_to"), positive=True)
     t = model.case.sun_torque if torque is None else _finite(torque, "torque")
     return SweepSpec(model.case, "mesh_frequency_hz", values, float(t), direction, opts,
@@ -156,6 +202,8 @@ def torque_sweep_spec(case, mesh_frequency_hz, t_from, t_to, points, *, directio
                       checkpoint=None) -> SweepSpec:
     """Validated :class:`SweepSpec` of a sun-torque sweep over linspace(t_from, t_to, points)."""
     model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every, checkpoint)
+    check_sweep_size(_positive_int(points, "points"), 2 if direction == "both" else 1, model,
+                     opts, every)
     f = _finite(mesh_frequency_hz, "mesh_frequency_hz", positive=True)
     values = _grid(t_from, t_to, points, ("t_from", "t_to"), positive=False)
     return SweepSpec(model.case, "torque", values, f, direction, opts, coordinate, every, ckpt)
@@ -221,8 +269,24 @@ def open_checkpoint(spec: SweepSpec) -> tuple[SweepCheckpoint | None, dict[str, 
     """The checkpoint of ``spec`` (None without one) and the records already in it."""
     if spec.checkpoint is None:
         return None, {d: [] for d in spec.directions}
+    from .fields import FieldError
+
     ckpt = SweepCheckpoint.open(spec.checkpoint, spec.header())
-    return ckpt, {d: ckpt.records(d, len(spec.values)) for d in spec.directions}
+    model = build_model(spec.case)
+    done = {d: ckpt.records(d, len(spec.values)) for d in spec.directions}
+    n_poincare = -(-spec.options.periods // spec.poincare_every)
+    for d, recs in done.items():
+        grid = spec.grid(d)
+        for rec in recs:
+            try:
+                check_point_record(rec, parameter=spec.parameter, value=grid[rec["index"]],
+                                   n_free=model.n, n_mesh=model.n_mesh, n_poincare=n_poincare)
+            except FieldError as exc:
+                ckpt.close()
+                raise CaseError(f"checkpoint {spec.checkpoint}: the {d} point {rec['index']} is "
+                                f"damaged: {exc}; delete the checkpoint to start the sweep "
+                                f"over") from None
+    return ckpt, done
 
 
 def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
