@@ -198,7 +198,7 @@ _READ_ERRORS = (KeyError, TypeError, ValueError, IndexError, AttributeError, EOF
 
 def _damaged(path, exc) -> CaseError:
     text = " ".join(str(exc).split())[:160]
-    return CaseError(f"result file '{path}': damaged or not a gearbif result file "
+    return CaseError(f"result file '{path}': not an NPZ result file or damaged "
                      f"({type(exc).__name__}: {text})")
 
 
@@ -226,13 +226,15 @@ def _read_meta(z, path) -> dict:
         meta = json.loads(z[METADATA_KEY].tobytes().decode("utf-8"))
     except _READ_ERRORS as exc:
         raise _damaged(path, exc) from None
-    if not isinstance(meta, dict) or not isinstance(meta.get("result"), dict):
-        raise CaseError(f"result file '{path}': the metadata record is not a gearbif record")
+    if not isinstance(meta, dict):
+        raise CaseError(f"result file '{path}': the metadata record is not a JSON object")
     if meta.get("format") not in (SIMULATION_FORMAT, SWEEP_FORMAT):
         raise CaseError(f"result file '{path}': unknown format {meta.get('format')!r}")
     if meta.get("format_version") != FORMAT_VERSION:
         raise CaseError(f"result file '{path}': format version {meta.get('format_version')!r}, "
                         f"this gearbif reads {FORMAT_VERSION}")
+    if not isinstance(meta.get("result"), dict):
+        raise CaseError(f"result file '{path}': the metadata record has no result entry")
     return meta
 
 

@@ -48,8 +48,11 @@ def number(value, field: str, *, null: bool = False, minimum: float | None = Non
     """A finite JSON number (optionally null, >= minimum, <= maximum, > 0)."""
     if value is None and null:
         return None
-    bounds = [("> 0" if positive else None), (None if minimum is None else f">= {minimum:g}"),
-              (None if maximum is None else f"<= {maximum:g}")]
+    if minimum is not None and maximum is not None:
+        bounds = [f"in [{minimum:g}, {maximum:g}]"]
+    else:
+        bounds = [("> 0" if positive else None), (None if minimum is None else f">= {minimum:g}"),
+                  (None if maximum is None else f"<= {maximum:g}")]
     wanted = " ".join(filter(None, ["a finite number"] + bounds))
     if null:
         wanted = "null or " + wanted
