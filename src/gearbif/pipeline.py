@@ -492,7 +492,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
         sim = res["simulation"]
         cls = res["classification"]
         key = (cls["regime"], cls["period"]) if cls else ("failed", None)
-        rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.0f}Hz.npz"
+        rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.6g}Hz.npz"
         save_result(sim, out / rel, case=case, command_line=cmd)
         entry = {"file": rel, "classification": cls, "lyapunov": res["lyapunov"],
                  "selected_from": {"point": r["origin"], "regime": list(r["key"])}}

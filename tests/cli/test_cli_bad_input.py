@@ -267,3 +267,40 @@ def test_report_refuses_a_damaged_npz_result(capsys, tmp_path):
                           ("no_q.npz", "KeyError: 'q'")):
         err = refused(capsys, "report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
         assert name in err and message in err, err
+
+
+# --------------------------------------------------------------------------- classify
+def test_classify_needs_three_periods_and_a_known_coordinate(capsys):
+    assert "--periods: must be an integer >= 3, got 2" in refused(
+        capsys, "classify", CASE, "--mesh-frequency", "1800", "--periods", "2")
+    assert "--coordinate: unknown or locked coordinate 'nope'" in refused(
+        capsys, "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
+
+
+# --------------------------------------------------------------------------- the error line itself
+def test_control_characters_are_escaped_in_the_error_line(capsys):
+    err = refused(capsys, "modes", "a\x1b[31mred\tx\x07")
+    assert "\x1b" not in err and "\t" not in err and "\x07" not in err
+    assert "a\\x1b[31mred\\tx\\x07" in err
+
+
+def test_warnings_before_an_error_are_dropped_and_after_success_one_line(capsys, monkeypatch):
+    import warnings
+
+    from gearbif.cli import cmd_cases
+
+    real = cmd_cases.run
+
+    def noisy(args, fail):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+        if fail:
+            raise ValueError("x: must be finite")
+        return real(args)
+
+    monkeypatch.setattr(cmd_cases, "run", lambda args: noisy(args, False))
+    status, out, err = cli(capsys, "cases")
+    assert status == 0 and out
+    assert err == "gearbif: warning: RuntimeWarning: overflow encountered in multiply\n"
+    monkeypatch.setattr(cmd_cases, "run", lambda args: noisy(args, True))
+    assert refused(capsys, "cases") == "gearbif: error: x: must be finite\n"

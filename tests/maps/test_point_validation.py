@@ -205,3 +205,23 @@ def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, capsy
                          "--torque", "100:1000:2", "--out", str(out), "--workers", "0")
     assert status == 2 and "torque 100 N·m outside the table range" in err
     assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("rtol", "x", "options.rtol' must be a finite number, got 'x'"),
+    ("periods", 2.5, "options.periods' must be an integer, got 2.5"),
+    ("torque_scaling", "yes", "options.torque_scaling' must be true or false"),
+])
+def test_damaged_manifest_options(store, capsys, key, value, message):
+    manifest = json.loads((store / "manifest.json").read_text())
+    manifest["options"][key] = value
+    (store / "manifest.json").write_text(json.dumps(manifest))
+    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    assert status == 2 and err.count("\n") == 1 and message in err, err
+
+
+def test_points_that_is_a_file(store, capsys):
+    shutil.rmtree(store / "points")
+    (store / "points").write_text("not a directory")
+    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    assert status == 2 and "points is not a directory" in err

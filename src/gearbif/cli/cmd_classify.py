@@ -6,9 +6,12 @@ import argparse
 import os
 import sys
 
-from gearbif.cli.cmd_simulate import add_integration_options, options_from, positive_frequency
+from gearbif.cli.cmd_simulate import (add_integration_options, check_coordinate_option,
+                                      options_from, positive_frequency)
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
+MIN_CLASSIFY_PERIODS = 3
+"""The classifier needs at least three stroboscopic samples (one per recorded mesh period)."""
 
 
 def register(subparsers) -> None:
@@ -62,9 +65,11 @@ def run_classify(args: argparse.Namespace) -> int:
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     _check_count("--lyapunov-periods", args.lyapunov_periods, 0)
+    _check_count("--periods", args.periods, MIN_CLASSIFY_PERIODS)
     opts = options_from(args)
     check_output_folder("--plot", args.plot)
     model = build_model(load_case(args.case))
+    check_coordinate_option(model, args.coordinate)
     point = classify_operating_point(model, f, torque=args.torque, options=opts,
                                      lyapunov_periods=args.lyapunov_periods)
     rec = point.to_dict()

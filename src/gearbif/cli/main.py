@@ -25,6 +25,9 @@ Handlers do not catch errors caused by bad input: they raise
 :class:`gearbif.model.case.CaseError` / ``ValueError`` / ``OSError`` (including
 ``FileNotFoundError``) with a one-line message, and :func:`main` prints
 ``gearbif: error: <message>`` on stderr and returns 2, never a traceback.
+Control characters in a message are escaped. Warnings raised while a command
+runs are collected: after an error they are dropped (one line only), after a
+successful run each distinct one is printed as one line ``gearbif: warning:``.
 Argparse usage errors also return 2, with one line too (``gearbif CMD: error:
 <message> (see 'gearbif CMD -h')``, no usage block); ``KeyboardInterrupt`` returns 130 with one
 line; any other exception is a bug: one line ``gearbif: internal error: ...``
@@ -38,6 +41,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 from typing import Sequence
 
 from gearbif._version import __version__
@@ -101,12 +105,28 @@ def _env_debug() -> bool:
     return os.environ.get("GEARBIF_DEBUG", "").strip().lower() not in ("", "0", "false", "no")
 
 
+def printable(text: str) -> str:
+    """``text`` with control characters escaped (``\\x1b``, ``\\t``): nothing raw reaches the
+    terminal from a name or a file's contents."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
         text = f"{exc.filename}: {exc.strerror}"
     else:
         text = str(exc).strip() or type(exc).__name__
-    return " | ".join(line.strip() for line in text.splitlines() if line.strip())
+    return printable(" | ".join(line.strip() for line in text.splitlines() if line.strip()))
+
+
+def _report_warnings(caught) -> None:
+    """Warnings of a successful run, one line each (the same message once)."""
+    seen = set()
+    for w in caught:
+        line = printable(" ".join(f"{w.category.__name__}: {w.message}".split()))
+        if line not in seen:
+            seen.add(line)
+            print(f"gearbif: warning: {line}", file=sys.stderr)
 
 
 def _exit_status(code: object) -> int:
@@ -130,7 +150,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version, usage errors (2)
             return _exit_status(exc.code)
         debug = debug or args.debug
-        return int(args.handler(args) or 0)
+        if debug:
+            return int(args.handler(args) or 0)
+        # warnings (numpy RuntimeWarnings, ...) become one line each after a successful run;
+        # after an error only the error's one line is printed
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            status = int(args.handler(args) or 0)
+        _report_warnings(caught)
+        return status
     except SystemExit as exc:
         return _exit_status(exc.code)
     except KeyboardInterrupt:

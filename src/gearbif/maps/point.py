@@ -99,10 +99,18 @@ class MapOptions:
 
     @classmethod
     def from_dict(cls, data: dict) -> "MapOptions":
+        """MapOptions from a dict (a manifest's): unknown keys and wrong types are refused."""
+        from ..sweeps import fields as F
+
+        F.mapping(data, "options")
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
         if unknown:
             raise CaseError(f"options: unknown map option(s) {', '.join(unknown)}")
+        for key, value in data.items():
+            kind = cls.__dataclass_fields__[key].type
+            check = {"int": F.integer, "float": F.number, "bool": F.boolean}[kind]
+            check(value, f"options.{key}")
         return cls(**data)
 
 

@@ -242,6 +242,8 @@ class MapStore:
                 store_manifest = manifest
             else:
                 store_manifest = stored
+                if (path / POINTS).exists() and not (path / POINTS).is_dir():
+                    raise StoreError(f"store '{out_dir}': {POINTS} is not a directory")
                 (path / POINTS).mkdir(exist_ok=True)
             store = cls(path, store_manifest, lock)
             store.remove_temporary_files()

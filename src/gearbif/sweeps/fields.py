@@ -15,6 +15,7 @@ reader of a file adds the file's name.
 from __future__ import annotations
 
 import math
+import numbers as _numbers
 
 from ..model.case import CaseError
 
@@ -40,7 +41,7 @@ def describe(value) -> str:
 
 
 def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    return isinstance(value, _numbers.Real) and not isinstance(value, bool)
 
 
 def number(value, field: str, *, null: bool = False, minimum: float | None = None,
@@ -72,7 +73,7 @@ def integer(value, field: str, *, null: bool = False, minimum: int | None = None
     """A JSON integer (not a bool, not 1.0), optionally null, >= minimum."""
     if value is None and null:
         return None
-    if (not isinstance(value, int) or isinstance(value, bool)
+    if (not isinstance(value, _numbers.Integral) or isinstance(value, bool)
             or (minimum is not None and value < minimum)):
         wanted = "an integer" + ("" if minimum is None else f" >= {minimum}")
         raise FieldError(field, f"must be {'null or ' if null else ''}{wanted}, "
