@@ -129,6 +129,18 @@ def test_continue_whose_start_orbit_fails_without_torque(capsys, monkeypatch, tm
     status, out, _ = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1900",
                          "--no-progress", "--json")
     assert status == 1 and json.loads(out)["status"] == "start_failed"
+    # nothing to draw: the plot and the graph are not written, and it says so
+    plot, graph = tmp_path / "b.png", tmp_path / "g.graphml"
+    status, out, err = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1900", "--diagram",
+                           "--no-progress", "--plot", str(plot), "--graph", str(graph))
+    assert status == 1 and err == "", err
+    assert f"not written (no branch to draw): {graph}, {plot}" in out
+    assert not plot.exists() and not graph.exists()
+    # the report shows the failed continuation
+    status, _, err = cli(capsys, "report", str(out_json), "--out", str(tmp_path / "r.html"))
+    assert status == 0, err
+    (branch,) = json.loads((tmp_path / "r.json").read_text())["branches"]
+    assert branch["status"] == "start_failed" and branch["branch"] == []
 
 
 def test_continue_refuses_a_period_it_cannot_integrate(capsys):
@@ -304,3 +316,32 @@ def test_warnings_before_an_error_are_dropped_and_after_success_one_line(capsys,
     assert err == "gearbif: warning: RuntimeWarning: overflow encountered in multiply\n"
     monkeypatch.setattr(cmd_cases, "run", lambda args: noisy(args, True))
     assert refused(capsys, "cases") == "gearbif: error: x: must be finite\n"
+
+
+@pytest.mark.parametrize("doc,message", [
+    ([1], "not a gearbif run file (not a JSON object)"),
+    ({"format": "gearbif.run", "files": [1]}, "field 'files' must be an object"),
+    ({"format": "gearbif.run", "files": {"sweep": 5}}, "field 'files.sweep' must be null or a string"),
+    ({"format": "gearbif.run", "files": {"examples": [{"nofile": 1}]}},
+     "field 'files.examples[0].file' is missing"),
+    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "classification": "x"}]}},
+     "field 'files.examples[0].classification' must be null or an object"),
+    ({"format": "gearbif.run", "timings": 5}, "field 'timings' must be an object"),
+    ({"format": "gearbif.run", "notes": [1]}, "field 'notes[0]' must be a string"),
+])
+def test_report_refuses_a_damaged_run_folder(capsys, tmp_path, doc, message):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "run.json").write_text(json.dumps(doc))
+    err = refused(capsys, "report", str(folder), "--out", str(tmp_path / "r.html"))
+    assert "run.json" in err and message in err, err
+
+
+def test_continue_refuses_a_huge_overlay_sweep_before_continuing(capsys, monkeypatch):
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("the continuation ran before the refusal")
+
+    monkeypatch.setattr(orbit_branch, "gear_periodic_orbit", must_not_run)
+    err = refused(capsys, "continue", CASE, "--from", "1800", "--to", "1900", "--plot", "b.png",
+                  "--overlay-sweep", "--sweep-points", "1000000000")
+    assert err.startswith("gearbif: error: --sweep-points: 1000000000 points would hold about ")

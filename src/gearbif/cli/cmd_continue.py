@@ -176,8 +176,9 @@ def payload(args, model, branch, diagram=None) -> dict:
                           "branches": [{k: b[k] for k in ("id", "label", "parent", "parent_node",
                                                           "period", "status", "stop_reason",
                                                           "branch")} for b in d["branches"]],
-                          "edges": d["edges"], "counters": {"seconds": d["counters"]["seconds"],
-                                                            "points": d["counters"]["points"]}}
+                          "edges": d["edges"],
+                          "counters": {"seconds": d["counters"].get("seconds", 0.0),
+                                       "points": d["counters"].get("points", 0)}}
     return out
 
 
@@ -214,6 +215,8 @@ def _report(data: dict) -> str:
             lines.append(f"  {b['id']} {b['label']}: {len(b['branch'])} points, {b['status']}")
         for msg in dg["failures"]:
             lines.append(f"  failed: {msg}")
+    if data.get("not_written"):
+        lines.append(f"not written (no branch to draw): {', '.join(data['not_written'])}")
     c = data["counters"]
     lines.append(f"cost: {c.get('points', 0)} points, {c.get('flow_evaluations', 0)} flows, "
                  f"{c.get('monodromy_evaluations', 0)} monodromies, {c.get('seconds', 0.0):.1f} s")
@@ -232,6 +235,10 @@ def run(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     model = build_model(case)
     model.par(args.f_from, args.torque)
+    if args.overlay_sweep:   # refused now, not after the continuation
+        from gearbif.sweeps.sweep import check_sweep_size
+
+        check_sweep_size(args.sweep_points, 2, model, _overlay_options(args), 1, "--sweep-points")
     opts = OrbitContinuationOptions(max_steps=args.max_steps, ds_max=args.ds_max,
                                     ds=min(0.01, args.ds_max), rtol=args.rtol)
     bar, step = _progress(not args.no_progress, args.max_steps, args.f_from)
@@ -251,17 +258,26 @@ def run(args: argparse.Namespace) -> int:
     data = payload(args, model, branch, diagram)
     if args.out:
         save_json(data, args.out)
-    if args.graph:
+    if len(branch) == 0 and (args.graph or args.plot):   # nothing to draw: say so, write nothing
+        data["not_written"] = [f for f in (args.graph, args.plot) if f]
+    elif args.graph:
         graph = diagram.graph if diagram is not None else \
             diagram_graph({"b0": branch.engine_branch}, (), {"b0": branch.label})
         if args.graph.lower().endswith(".graphml"):
             to_graphml(graph, args.graph)
         else:
             atomic_write(args.graph, to_json(graph).encode("utf-8"))
-    if args.plot:
+    if args.plot and len(branch):
         _plot(args, model, branch, diagram)
     sys.stdout.write(dumps_json(data) if args.json else _report(data) + "\n")
     return 0 if branch.status in ("completed", "bound", "max_steps") else 1
+
+
+def _overlay_options(args):
+    from gearbif.integrate.result import SimulationOptions
+
+    return SimulationOptions(transient_periods=args.sweep_transient, periods=20,
+                             samples_per_period=50)
 
 
 def _plot(args, model, branch, diagram) -> None:
@@ -269,14 +285,12 @@ def _plot(args, model, branch, diagram) -> None:
 
     sweep = None
     if args.overlay_sweep:
-        from gearbif.integrate.result import SimulationOptions
         from gearbif.sweeps import frequency_sweep
 
         lo, hi = sorted((args.f_from, args.f_to))
         sweep = frequency_sweep(model, lo, hi, args.sweep_points, "both", torque=args.torque,
-                                options=SimulationOptions(transient_periods=args.sweep_transient,
-                                                          periods=20, samples_per_period=50),
-                                progress=not args.no_progress, workers=None)
+                                options=_overlay_options(args), progress=not args.no_progress,
+                                workers=None)
     if diagram is not None:
         plot_diagram(diagram, sweep=sweep, path=args.plot)
     else:

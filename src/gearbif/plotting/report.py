@@ -178,7 +178,47 @@ def example_source(entry: dict) -> str:
            f"{rs.regime_label(rs.regime_key(reg[0], reg[1]))})"
 
 
+def check_run_document(doc, src: str) -> dict:
+    """The fields of a ``run.json`` the report reads, checked (one line naming file and field)."""
+    from ..sweeps import fields as F
+
+    try:
+        F.mapping(doc, "(the document)")
+        F.string(doc.get("case_toml"), "case_toml", null=True)
+        for key in ("case", "gearbif_version", "created"):
+            F.string(doc.get(key, ""), key)
+        F.strings(doc.get("command_line") or [], "command_line")
+        F.keyed(doc.get("timings", {}), "timings", lambda v, k: F.number(v, k, null=True))
+        F.mapping(doc.get("options", {}), "options")
+        F.strings(doc.get("notes", []), "notes")
+        files = F.mapping(doc.get("files", {}), "files")
+        for key in ("sweep", "map", "branch"):
+            F.string(files.get(key), f"files.{key}", null=True)
+        for i, ex in enumerate(F.sequence(files.get("examples", []), "files.examples")):
+            where = f"files.examples[{i}]"
+            F.mapping(ex, where)
+            F.string(F.required(ex, "file", where + "."), where + ".file")
+            cls = F.mapping(ex.get("classification"), where + ".classification", null=True)
+            if cls is not None:
+                F.string(F.required(cls, "regime", where + ".classification."),
+                         where + ".classification.regime")
+                F.integer(cls.get("period"), where + ".classification.period", null=True,
+                          minimum=1)
+                F.strings(cls.get("rules", []), where + ".classification.rules")
+            lyap = F.mapping(ex.get("lyapunov"), where + ".lyapunov", null=True)
+            for key in ("largest", "error"):
+                if lyap is not None:
+                    F.number(lyap.get(key), f"{where}.lyapunov.{key}", null=True)
+            sel = F.mapping(ex.get("selected_from", {}), where + ".selected_from", null=True)
+            if sel and sel.get("regime") is not None:
+                F.sequence(sel["regime"], where + ".selected_from.regime", length=2)
+    except F.FieldError as exc:
+        raise CaseError(f"{src}: damaged run file: {exc}") from None
+    return doc
+
+
 def _collect_run(acc: _Inputs, doc: dict, folder: Path) -> None:
+    check_run_document(doc, str(folder / "run.json"))
     files = doc.get("files", {})
     acc.runs.append(doc)
     if doc.get("case_toml"):
