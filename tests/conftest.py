@@ -98,3 +98,36 @@ def process_tree():
         yield tree
     finally:
         tree.cleanup()
+
+
+@pytest.fixture(autouse=True)
+def _no_debug_env(monkeypatch):
+    """CLI tests check the one-line error policy, which GEARBIF_DEBUG=1 turns off."""
+    monkeypatch.delenv("GEARBIF_DEBUG", raising=False)
+
+
+class CliRunner:
+    """``gearbif`` in this process: ``run`` returns (status, stdout, stderr)."""
+
+    def __init__(self, capsys):
+        self.capsys = capsys
+
+    def run(self, *args: str) -> tuple[int, str, str]:
+        from gearbif.cli import main as cli_main
+
+        status = cli_main.main(list(args))
+        out, err = self.capsys.readouterr()
+        return status, out, err
+
+    def refused(self, *args: str) -> str:
+        """A command that must be refused: status 2, nothing on stdout, one line on stderr."""
+        status, out, err = self.run(*args)
+        assert status == 2, (status, err)
+        assert out == "" and err.count("\n") == 1 and err.endswith("\n"), err
+        assert "Traceback" not in err and "internal error" not in err
+        return err
+
+
+@pytest.fixture
+def cli(capsys):
+    return CliRunner(capsys)

@@ -14,7 +14,6 @@ import pytest
 
 from gearbif import build_model, load_case
 from gearbif.bifurcation import orbit_branch
-from gearbif.cli import main as cli_main
 from gearbif.integrate.result import SimulationOptions
 from gearbif.periodic.shooting import ShootingOptions
 from gearbif.sweeps.sweep import (BYTES_PER_NUMBER, SWEEP_MEMORY_LIMIT, check_sweep_size,
@@ -24,29 +23,9 @@ CASE = "masoumi2015-rotational"
 SHORT = ["--transient", "2", "--periods", "3"]
 
 
-@pytest.fixture(autouse=True)
-def _no_debug_env(monkeypatch):
-    monkeypatch.delenv("GEARBIF_DEBUG", raising=False)
-
-
-def cli(capsys, *args):
-    status = cli_main.main(list(args))
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def refused(capsys, *args) -> str:
-    """Run a command that must be refused: status 2, nothing on stdout, one line on stderr."""
-    status, out, err = cli(capsys, *args)
-    assert status == 2, (status, err)
-    assert out == "" and err.count("\n") == 1 and err.endswith("\n"), err
-    assert "Traceback" not in err and "internal error" not in err
-    return err
-
-
 # --------------------------------------------------------------------------- sizes
-def test_sweep_of_a_billion_points_is_refused_with_the_estimate(capsys):
-    err = refused(capsys, "sweep", CASE, "--from", "1500", "--to", "2000", "--points", "1000000000")
+def test_sweep_of_a_billion_points_is_refused_with_the_estimate(cli):
+    err = cli.refused("sweep", CASE, "--from", "1500", "--to", "2000", "--points", "1000000000")
     assert err.startswith("gearbif: error: --points: 1000000000 points would hold about ")
     assert "TB of point records in memory" in err and "limit of 2 GB" in err
     assert "use at most" in err
@@ -82,14 +61,14 @@ def test_sweep_memory_estimate_is_what_the_records_take():
     assert measured < estimate < 2.0 * measured, (measured, estimate)
 
 
-def test_map_grid_of_a_billion_frequencies_is_refused_at_once(capsys, tmp_path):
+def test_map_grid_of_a_billion_frequencies_is_refused_at_once(cli, tmp_path):
     out = tmp_path / "m"
-    err = refused(capsys, "map", CASE, "--mesh-frequency", "1000:2000:1000000000", "--torque",
+    err = cli.refused("map", CASE, "--mesh-frequency", "1000:2000:1000000000", "--torque",
                   "1130", "--out", str(out))
     assert "1000000000 frequencies x 1 torques give 2000000000 map points" in err
     assert "more than the limit of 200000" in err and "TB of memory" in err
     assert not out.exists()
-    err = refused(capsys, "map", CASE, "--mesh-frequency", "1000:2000:1000", "--torque", "0:1:101",
+    err = cli.refused("map", CASE, "--mesh-frequency", "1000:2000:1000", "--torque", "0:1:101",
                   "--out", str(out))
     assert "give 202000 map points" in err
 
@@ -102,14 +81,14 @@ def test_map_grid_of_a_billion_frequencies_is_refused_at_once(capsys, tmp_path):
     ("", "expected a range A:B:N"), ("2000:1000:3", "needs A < B"),
     ("0:1000:3", "values must be positive"), ("a:b:3", "A and B of A:B:N must be numbers"),
 ])
-def test_bad_map_ranges(capsys, tmp_path, spec, message):
-    err = refused(capsys, "map", CASE, "--mesh-frequency", spec, "--torque", "1130",
+def test_bad_map_ranges(cli, tmp_path, spec, message):
+    err = cli.refused("map", CASE, "--mesh-frequency", spec, "--torque", "1130",
                   "--out", str(tmp_path / "m"))
     assert message in err and "--mesh-frequency" in err
 
 
 # --------------------------------------------------------------------------- continue
-def test_continue_whose_start_orbit_fails_without_torque(capsys, monkeypatch, tmp_path):
+def test_continue_whose_start_orbit_fails_without_torque(cli, monkeypatch, tmp_path):
     """It used to raise TypeError formatting options.torque (None): now a report and status 1."""
     real = orbit_branch.gear_periodic_orbit
 
@@ -119,32 +98,32 @@ def test_continue_whose_start_orbit_fails_without_torque(capsys, monkeypatch, tm
 
     monkeypatch.setattr(orbit_branch, "gear_periodic_orbit", one_newton_step)
     out_json = tmp_path / "c.json"
-    status, out, err = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1900",
+    status, out, err = cli.run("continue", CASE, "--from", "1800", "--to", "1900",
                            "--no-progress", "--out", str(out_json))
     assert status == 1, err
     assert "T = 1130 N m" in out and "status: start_failed (start orbit not found: " in out
     assert "maximum iterations (1) reached" in out and "no branch: try another --from" in out
     data = json.loads(out_json.read_text())
     assert data["options"]["torque"] == 1130.0 and data["branch"] == []
-    status, out, _ = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1900",
+    status, out, _ = cli.run("continue", CASE, "--from", "1800", "--to", "1900",
                          "--no-progress", "--json")
     assert status == 1 and json.loads(out)["status"] == "start_failed"
     # nothing to draw: the plot and the graph are not written, and it says so
     plot, graph = tmp_path / "b.png", tmp_path / "g.graphml"
-    status, out, err = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1900", "--diagram",
+    status, out, err = cli.run("continue", CASE, "--from", "1800", "--to", "1900", "--diagram",
                            "--no-progress", "--plot", str(plot), "--graph", str(graph))
     assert status == 1 and err == "", err
     assert f"not written (no branch to draw): {graph}, {plot}" in out
     assert not plot.exists() and not graph.exists()
     # the report shows the failed continuation
-    status, _, err = cli(capsys, "report", str(out_json), "--out", str(tmp_path / "r.html"))
+    status, _, err = cli.run("report", str(out_json), "--out", str(tmp_path / "r.html"))
     assert status == 0, err
     (branch,) = json.loads((tmp_path / "r.json").read_text())["branches"]
     assert branch["status"] == "start_failed" and branch["branch"] == []
 
 
-def test_continue_refuses_a_period_it_cannot_integrate(capsys):
-    err = refused(capsys, "continue", CASE, "--from", "1800", "--to", "1900",
+def test_continue_refuses_a_period_it_cannot_integrate(cli):
+    err = cli.refused("continue", CASE, "--from", "1800", "--to", "1900",
                   "--period", "1000000000")
     assert "--period: must be at most 1000 mesh periods" in err
 
@@ -160,9 +139,9 @@ def test_continue_refuses_a_period_it_cannot_integrate(capsys):
     ("--out", "{tmp}/no/such/x.npz", "does not exist"),
     ("--plot", "", "--plot: needs a"),
 ])
-def test_output_paths_are_checked_before_the_run(capsys, tmp_path, command, option, value,
+def test_output_paths_are_checked_before_the_run(cli, tmp_path, command, option, value,
                                                   message):
-    err = refused(capsys, *command, option, value.format(tmp=tmp_path))
+    err = cli.refused(*command, option, value.format(tmp=tmp_path))
     assert message in err
 
 
@@ -183,10 +162,10 @@ def test_output_paths_are_checked_before_the_run(capsys, tmp_path, command, opti
     (["report", CASE, "--out", ""], "--out: needs a file name"),
     (["report", CASE, "--out", "{tmp}"], "is a directory, not a file"),
 ])
-def test_more_output_paths(capsys, tmp_path, args, message):
+def test_more_output_paths(cli, tmp_path, args, message):
     (tmp_path / "g.json").mkdir()
     (tmp_path / "f.txt").write_text("a file")
-    err = refused(capsys, *[a.format(tmp=tmp_path) for a in args])
+    err = cli.refused(*[a.format(tmp=tmp_path) for a in args])
     assert message in err
 
 
@@ -196,25 +175,25 @@ def test_more_output_paths(capsys, tmp_path, args, message):
     ["sweep", CASE, "--from", "1", "--to", "2", "--points", "3", "--method", "nope"],
     ["sweep", CASE, "--from", "1", "--to", "2", "--points", "1e9"],
 ])
-def test_usage_errors_are_one_line(capsys, args):
-    err = refused(capsys, *args)
+def test_usage_errors_are_one_line(cli, args):
+    err = cli.refused(*args)
     assert err.startswith("gearbif") and "error:" in err and "-h')" in err
 
 
 # --------------------------------------------------------------------------- report inputs
-def _continue_json(capsys, tmp_path, *extra):
+def _continue_json(cli, tmp_path, *extra):
     path = tmp_path / "branch.json"
-    status, _, err = cli(capsys, "continue", CASE, "--from", "1800", "--to", "1850", "--max-steps",
+    status, _, err = cli.run("continue", CASE, "--from", "1800", "--to", "1850", "--max-steps",
                          "6", "--no-progress", "--out", str(path), *extra)
     assert status == 0, err
     return path
 
 
-def test_report_reads_the_json_of_continue(capsys, tmp_path):
-    path = _continue_json(capsys, tmp_path)
+def test_report_reads_the_json_of_continue(cli, tmp_path):
+    path = _continue_json(cli, tmp_path)
     data = json.loads(path.read_text())
     assert data["format"] == "gearbif.continuation" and data["case_toml"]
-    status, out, err = cli(capsys, "report", str(path), "--out", str(tmp_path / "r.html"))
+    status, out, err = cli.run("report", str(path), "--out", str(tmp_path / "r.html"))
     assert status == 0, err
     doc = json.loads((tmp_path / "r.json").read_text())
     assert "Continuation and bifurcations" in doc["sections"]
@@ -240,28 +219,28 @@ def _damage_cases(tmp_path, good: dict) -> dict:
             "no_branch.json": (d, "field 'branch' is missing")}
 
 
-def test_report_refuses_damaged_inputs_in_one_line(capsys, tmp_path):
-    good = json.loads(_continue_json(capsys, tmp_path).read_text())
+def test_report_refuses_damaged_inputs_in_one_line(cli, tmp_path):
+    good = json.loads(_continue_json(cli, tmp_path).read_text())
     for name, (doc, message) in _damage_cases(tmp_path, good).items():
         (tmp_path / name).write_text(json.dumps(doc))
-        err = refused(capsys, "report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
+        err = cli.refused("report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
         assert name in err and message in err, err
     cases = {"empty.npz": b"", "garbage.npz": bytes(range(256)) * 4, "empty.json": b"",
              "truncated.json": json.dumps(good).encode()[:200], "list.json": b"[1, 2]",
              "deep.json": b"[" * 100000 + b"]" * 100000}
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
-        err = refused(capsys, "report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
+        err = cli.refused("report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
         assert name in err
     (tmp_path / "dir.npz").mkdir()
-    assert "not a gearbif run or map directory" in refused(
-        capsys, "report", str(tmp_path / "dir.npz"), "--out", str(tmp_path / "r.html"))
-    assert "empty name" in refused(capsys, "report", "", "--out", str(tmp_path / "r.html"))
+    assert "not a gearbif run or map directory" in cli.refused(
+        "report", str(tmp_path / "dir.npz"), "--out", str(tmp_path / "r.html"))
+    assert "empty name" in cli.refused("report", "", "--out", str(tmp_path / "r.html"))
 
 
-def test_report_refuses_a_damaged_npz_result(capsys, tmp_path):
+def test_report_refuses_a_damaged_npz_result(cli, tmp_path):
     path = tmp_path / "s.npz"
-    status, _, err = cli(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT, "--out",
+    status, _, err = cli.run("simulate", CASE, "--mesh-frequency", "1800", *SHORT, "--out",
                          str(path))
     assert status == 0, err
     data = path.read_bytes()
@@ -277,26 +256,26 @@ def test_report_refuses_a_damaged_npz_result(capsys, tmp_path):
     for name, message in (("truncated.npz", "damaged"), ("flipped.npz", "damaged"),
                           ("short.npz", "array 'q' has shape (5, 4), expected (300, 4)"),
                           ("no_q.npz", "KeyError: 'q'")):
-        err = refused(capsys, "report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
+        err = cli.refused("report", str(tmp_path / name), "--out", str(tmp_path / "r.html"))
         assert name in err and message in err, err
 
 
 # --------------------------------------------------------------------------- classify
-def test_classify_needs_three_periods_and_a_known_coordinate(capsys):
-    assert "--periods: must be an integer >= 3, got 2" in refused(
-        capsys, "classify", CASE, "--mesh-frequency", "1800", "--periods", "2")
-    assert "--coordinate: unknown or locked coordinate 'nope'" in refused(
-        capsys, "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
+def test_classify_needs_three_periods_and_a_known_coordinate(cli):
+    assert "--periods: must be an integer >= 3, got 2" in cli.refused(
+        "classify", CASE, "--mesh-frequency", "1800", "--periods", "2")
+    assert "--coordinate: unknown or locked coordinate 'nope'" in cli.refused(
+        "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
 
 
 # --------------------------------------------------------------------------- the error line itself
-def test_control_characters_are_escaped_in_the_error_line(capsys):
-    err = refused(capsys, "modes", "a\x1b[31mred\tx\x07")
+def test_control_characters_are_escaped_in_the_error_line(cli):
+    err = cli.refused("modes", "a\x1b[31mred\tx\x07")
     assert "\x1b" not in err and "\t" not in err and "\x07" not in err
     assert "a\\x1b[31mred\\tx\\x07" in err
 
 
-def test_warnings_before_an_error_are_dropped_and_after_success_one_line(capsys, monkeypatch):
+def test_warnings_before_an_error_are_dropped_and_after_success_one_line(cli, monkeypatch):
     import warnings
 
     from gearbif.cli import cmd_cases
@@ -311,11 +290,11 @@ def test_warnings_before_an_error_are_dropped_and_after_success_one_line(capsys,
         return real(args)
 
     monkeypatch.setattr(cmd_cases, "run", lambda args: noisy(args, False))
-    status, out, err = cli(capsys, "cases")
+    status, out, err = cli.run("cases")
     assert status == 0 and out
     assert err == "gearbif: warning: RuntimeWarning: overflow encountered in multiply\n"
     monkeypatch.setattr(cmd_cases, "run", lambda args: noisy(args, True))
-    assert refused(capsys, "cases") == "gearbif: error: x: must be finite\n"
+    assert cli.refused("cases") == "gearbif: error: x: must be finite\n"
 
 
 @pytest.mark.parametrize("doc,message", [
@@ -329,19 +308,19 @@ def test_warnings_before_an_error_are_dropped_and_after_success_one_line(capsys,
     ({"format": "gearbif.run", "timings": 5}, "field 'timings' must be an object"),
     ({"format": "gearbif.run", "notes": [1]}, "field 'notes[0]' must be a string"),
 ])
-def test_report_refuses_a_damaged_run_folder(capsys, tmp_path, doc, message):
+def test_report_refuses_a_damaged_run_folder(cli, tmp_path, doc, message):
     folder = tmp_path / "run"
     folder.mkdir()
     (folder / "run.json").write_text(json.dumps(doc))
-    err = refused(capsys, "report", str(folder), "--out", str(tmp_path / "r.html"))
+    err = cli.refused("report", str(folder), "--out", str(tmp_path / "r.html"))
     assert "run.json" in err and message in err, err
 
 
-def test_continue_refuses_a_huge_overlay_sweep_before_continuing(capsys, monkeypatch):
+def test_continue_refuses_a_huge_overlay_sweep_before_continuing(cli, monkeypatch):
     def must_not_run(*args, **kwargs):
         raise AssertionError("the continuation ran before the refusal")
 
     monkeypatch.setattr(orbit_branch, "gear_periodic_orbit", must_not_run)
-    err = refused(capsys, "continue", CASE, "--from", "1800", "--to", "1900", "--plot", "b.png",
+    err = cli.refused("continue", CASE, "--from", "1800", "--to", "1900", "--plot", "b.png",
                   "--overlay-sweep", "--sweep-points", "1000000000")
     assert err.startswith("gearbif: error: --sweep-points: 1000000000 points would hold about ")

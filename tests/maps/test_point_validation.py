@@ -15,7 +15,6 @@ import shutil
 import pytest
 
 from gearbif.analysis.classify import REGIMES
-from gearbif.cli import main as cli_main
 from gearbif.maps import MapGrid, MapOptions, compute_map, read_map
 from gearbif.maps.point_file import REGIMES as POINT_REGIMES
 from gearbif.maps.point_file import check_point_record
@@ -25,11 +24,6 @@ from gearbif.sweeps.fields import FieldError
 
 CASE = "masoumi2015-rotational"
 OPTS = MapOptions(transient_periods=20, periods=10, lyapunov_periods=10)
-
-
-@pytest.fixture(autouse=True)
-def _no_debug_env(monkeypatch):
-    monkeypatch.delenv("GEARBIF_DEBUG", raising=False)
 
 
 @pytest.fixture(scope="module")
@@ -52,12 +46,6 @@ def store(finished, tmp_path):
     return out
 
 
-def cli(capsys, *args):
-    status = cli_main.main(list(args))
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
 def edit_point(store, name, change, allow_nan=False):
     path = store / "points" / name
     rec = json.loads(path.read_text())
@@ -77,11 +65,11 @@ def snapshot(store):
     return {p.name: p.read_bytes() for p in sorted((store / "points").iterdir())}
 
 
-def test_a_valid_store_loads_and_resumes(store, capsys):
+def test_a_valid_store_loads_and_resumes(store, cli):
     """No false alarm: every real record (computed and scaled) passes every check."""
     for rec in load_points(store, 4, None).values():
         assert rec["format"] == "gearbif-map-point"
-    status, out, err = cli(capsys, "map", "--out", str(store), "--resume", "--json")
+    status, out, err = cli.run("map", "--out", str(store), "--resume", "--json")
     assert status == 0, err
     assert json.loads(out)["counters"]["computed"] == 0
 
@@ -121,11 +109,11 @@ DAMAGE = [   # (field, value written, what the message says)
 
 
 @pytest.mark.parametrize("field,value,message", DAMAGE, ids=[f"{d[0]}={d[1]!r}" for d in DAMAGE])
-def test_damaged_field_is_refused_naming_file_and_field(store, capsys, field, value, message):
+def test_damaged_field_is_refused_naming_file_and_field(store, cli, field, value, message):
     name = point_filename(1, "up", 1)
     edit_point(store, name, lambda r: set_path(r, field, value), allow_nan=True)
     before = snapshot(store)
-    status, out, err = cli(capsys, "map", "--out", str(store), "--resume", "--json")
+    status, out, err = cli.run("map", "--out", str(store), "--resume", "--json")
     assert status == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("gearbif: error: store ")
     assert name in err and message in err, err
@@ -134,33 +122,33 @@ def test_damaged_field_is_refused_naming_file_and_field(store, capsys, field, va
         read_map(store)
 
 
-def test_missing_field_is_refused(store, capsys):
+def test_missing_field_is_refused(store, cli):
     name = point_filename(0, "down", 0)
     edit_point(store, name, lambda r: r.pop("final_state"))
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and f"{name} is damaged: field 'final_state' is missing" in err
 
 
-def test_wrong_chain_position_is_refused(store, capsys):
+def test_wrong_chain_position_is_refused(store, cli):
     name = point_filename(0, "down", 0)          # the second point of the down sweep
     edit_point(store, name, lambda r: r.update(chain_position=0, start="equilibrium"))
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and "field 'chain_position' must be 1" in err and name in err
 
 
-def test_a_record_that_is_not_an_object_is_refused(store, capsys):
+def test_a_record_that_is_not_an_object_is_refused(store, cli):
     path = store / "points" / point_filename(0, "up", 0)
     path.write_text("[1, 2, 3]")
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and "must be a JSON object, got a list of 3" in err
 
 
-def test_directory_where_a_point_file_should_be(store, capsys):
+def test_directory_where_a_point_file_should_be(store, cli):
     """Refused as such (it used to be taken for an unfinished point, then 'already finished')."""
     name = point_filename(0, "up", 1)
     (store / "points" / name).unlink()           # the last point of that sweep ...
     (store / "points" / name).mkdir()            # ... replaced by a directory
-    status, out, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, out, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and err.count("\n") == 1
     assert f"point file {name} is a directory" in err and "already finished" not in err
 
@@ -174,34 +162,34 @@ def test_check_point_record_knows_the_case(store):
         check_point_record(dict(rec), 5, None)
 
 
-def test_damaged_manifest_is_one_line(store, capsys):
+def test_damaged_manifest_is_one_line(store, cli):
     manifest = json.loads((store / "manifest.json").read_text())
     del manifest["case_toml"]
     (store / "manifest.json").write_text(json.dumps(manifest))
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and err.count("\n") == 1
     assert "manifest.json is damaged: field 'case_toml' is missing" in err
 
 
-def test_refused_map_leaves_no_store_and_the_corrected_command_runs(tmp_path, capsys):
+def test_refused_map_leaves_no_store_and_the_corrected_command_runs(tmp_path, cli):
     """--torque 5000 lies beyond the stiffness table: refused before manifest.json is written."""
     out = tmp_path / "m"
     common = ["map", "example-load-dependent", "--mesh-frequency", "1500:1600:2", "--out", str(out),
               "--transient", "2", "--periods", "3", "--lyapunov-periods", "0", "--workers", "0",
               "--no-progress"]
-    status, _, err = cli(capsys, *common, "--torque", "5000")
+    status, _, err = cli.run(*common, "--torque", "5000")
     assert status == 2 and err.count("\n") == 1
     assert "torque 5000 N·m outside the table range [200, 1500]" in err
     assert not out.exists()
-    status, _, err = cli(capsys, *common, "--torque", "1000")
+    status, _, err = cli.run(*common, "--torque", "1000")
     assert status == 0, err
     assert len(list((out / "points").glob("*.json"))) == 4
 
 
-def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, capsys):
+def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, cli):
     out = tmp_path / "m"
     out.mkdir()
-    status, _, err = cli(capsys, "map", "example-load-dependent", "--mesh-frequency", "1500",
+    status, _, err = cli.run("map", "example-load-dependent", "--mesh-frequency", "1500",
                          "--torque", "100:1000:2", "--out", str(out), "--workers", "0")
     assert status == 2 and "torque 100 N·m outside the table range" in err
     assert list(out.iterdir()) == []
@@ -212,16 +200,16 @@ def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, capsy
     ("periods", 2.5, "options.periods' must be an integer, got 2.5"),
     ("torque_scaling", "yes", "options.torque_scaling' must be true or false"),
 ])
-def test_damaged_manifest_options(store, capsys, key, value, message):
+def test_damaged_manifest_options(store, cli, key, value, message):
     manifest = json.loads((store / "manifest.json").read_text())
     manifest["options"][key] = value
     (store / "manifest.json").write_text(json.dumps(manifest))
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and err.count("\n") == 1 and message in err, err
 
 
-def test_points_that_is_a_file(store, capsys):
+def test_points_that_is_a_file(store, cli):
     shutil.rmtree(store / "points")
     (store / "points").write_text("not a directory")
-    status, _, err = cli(capsys, "map", "--out", str(store), "--resume")
+    status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and "points is not a directory" in err
