@@ -324,3 +324,16 @@ def test_continue_refuses_a_huge_overlay_sweep_before_continuing(cli, monkeypatc
     err = cli.refused("continue", CASE, "--from", "1800", "--to", "1900", "--plot", "b.png",
                   "--overlay-sweep", "--sweep-points", "1000000000")
     assert err.startswith("gearbif: error: --sweep-points: 1000000000 points would hold about ")
+
+
+def test_a_fifo_is_not_written_to_or_read(cli, tmp_path):
+    """Opening a FIFO blocks until someone reads it: such paths are refused at once."""
+    import os
+
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    sweep = ["sweep", CASE, "--from", "1500", "--to", "2000", "--points", "2", *SHORT]
+    assert "--checkpoint: " in cli.refused(*sweep, "--checkpoint", str(fifo))
+    assert "exists and is not a regular file" in cli.refused(*sweep, "--out", str(fifo))
+    assert "not a regular file" in cli.refused("report", str(fifo), "--out",
+                                               str(tmp_path / "r.html"))

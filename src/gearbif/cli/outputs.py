@@ -30,6 +30,8 @@ def check_output_file(flag: str, path: str | None, suffixes: tuple[str, ...] = (
         raise CaseError(f"{flag}: must name a {kinds} file, got {path!r}")
     if os.path.isdir(path):
         raise CaseError(f"{flag}: '{path}' is a directory, not a file")
+    if os.path.exists(path) and not os.path.isfile(path):   # a FIFO or a device would block
+        raise CaseError(f"{flag}: '{path}' exists and is not a regular file")
     folder = os.path.dirname(os.path.abspath(path))
     if need_folder and not os.path.isdir(folder):
         raise CaseError(f"{flag}: folder '{folder}' does not exist")

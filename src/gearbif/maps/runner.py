@@ -131,7 +131,7 @@ def _check_loaded(done: dict, grid: MapGrid, out_dir) -> None:
                 or rec.get("torque") != grid.torque[ti]):
             raise StoreError(f"store '{out_dir}': point {name} was computed at "
                              f"other values than the grid's")
-        position = chain_order(nf, d).index(fi)
+        position = fi if d == "up" else nf - 1 - fi   # its index in chain_order(nf, d)
         if rec.get("chain_position") != position:
             raise StoreError(f"store '{out_dir}': point file {name}.json is damaged: field "
                              f"'chain_position' must be {position} (its place in the {d} sweep), "

@@ -58,8 +58,9 @@ class SweepCheckpoint:
         path = os.fspath(path)
         if not path.strip():
             raise CaseError(f"checkpoint: needs a file name, got {path!r}")
-        if os.path.isdir(path):
-            raise CaseError(f"checkpoint {path}: is a directory, not a file")
+        if os.path.exists(path) and not os.path.isfile(path):
+            kind = "a directory" if os.path.isdir(path) else "not a regular file"
+            raise CaseError(f"checkpoint {path}: is {kind}, not a file")
         records: list[dict] = []
         good_bytes = 0
         if os.path.exists(path) and os.path.getsize(path) > 0:
