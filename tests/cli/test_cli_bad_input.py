@@ -268,6 +268,12 @@ def test_classify_needs_three_periods_and_a_known_coordinate(cli):
         "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_lyapunov_names_its_torque_option(cli, value):
+    assert f"--torque: must be a finite number of N m, got {float(value)}" in cli.refused(
+        "lyapunov", CASE, "--mesh-frequency", "1800", f"--torque={value}")
+
+
 # --------------------------------------------------------------------------- the error line itself
 def test_control_characters_are_escaped_in_the_error_line(cli):
     err = cli.refused("modes", "a\x1b[31mred\tx\x07")

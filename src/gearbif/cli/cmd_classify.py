@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 
@@ -125,6 +126,8 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     _check_count("--periods", args.periods, 1)
     if not 0 < args.rtol < 1:
         raise CaseError(f"--rtol: must be in (0, 1), got {args.rtol:g}")
+    if args.torque is not None and not math.isfinite(args.torque):
+        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
     model = build_model(load_case(args.case))
     if args.exponents is not None and args.exponents > 2 * model.n:
         raise CaseError(f"--exponents: at most {2 * model.n} for this case (2 x free coordinates)")
