@@ -301,8 +301,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .io import save_json, save_result
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
-    from .plotting.report import (RegimeExample, branch_document, build_report, example_source,
-                                  publish)
+    from .io.branches import branch_document
+    from .plotting.report import RegimeExample, build_report, example_source, publish
     from .plotting.report_sections import sweep_point_regimes
     from .sweeps import frequency_sweep
 
@@ -492,7 +492,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
         sim = res["simulation"]
         cls = res["classification"]
         key = (cls["regime"], cls["period"]) if cls else ("failed", None)
-        rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.0f}Hz.npz"
+        rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.6g}Hz.npz"
         # a failed example is kept with its status (the report says it failed)
         save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
         entry = {"file": rel, "classification": cls, "lyapunov": res["lyapunov"],

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 
-from gearbif.cli.cmd_simulate import add_integration_options, options_from, positive_frequency
+from gearbif.cli.cmd_simulate import (add_integration_options, check_coordinate_option,
+                                      options_from, positive_frequency)
 from gearbif.integrate.result import FailedRunError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
+MIN_CLASSIFY_PERIODS = 3
+"""The classifier needs at least three stroboscopic samples (one per recorded mesh period)."""
 
 
 def register(subparsers) -> None:
@@ -56,14 +60,18 @@ def _check_count(flag, value, least):
 
 def run_classify(args: argparse.Namespace) -> int:
     from gearbif.analysis.operating_point import classify_operating_point
+    from gearbif.cli.outputs import check_output_folder
     from gearbif.io.results import dumps_json
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     _check_count("--lyapunov-periods", args.lyapunov_periods, 0)
+    _check_count("--periods", args.periods, MIN_CLASSIFY_PERIODS)
     opts = options_from(args)
+    check_output_folder("--plot", args.plot)
     model = build_model(load_case(args.case))
+    check_coordinate_option(model, args.coordinate)
     point = classify_operating_point(model, f, torque=args.torque, options=opts,
                                      lyapunov_periods=args.lyapunov_periods)
     rec = point.to_dict()
@@ -122,6 +130,8 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     _check_count("--periods", args.periods, 1)
     if not 0 < args.rtol < 1:
         raise CaseError(f"--rtol: must be in (0, 1), got {args.rtol:g}")
+    if args.torque is not None and not math.isfinite(args.torque):
+        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
     model = build_model(load_case(args.case))
     if args.exponents is not None and args.exponents > 2 * model.n:
         raise CaseError(f"--exponents: at most {2 * model.n} for this case (2 x free coordinates)")

@@ -9,7 +9,8 @@ doublings (recursively, ``--max-depth``).
 
 JSON output (``--json``, ``--out FILE.json``)
 ---------------------------------------------
-``format``, ``case``, ``gearbif_version``, ``options``, ``status`` and
+``format`` (``"gearbif.continuation"``), ``case``, ``case_toml`` (the case as
+TOML), ``command_line``, ``gearbif_version``, ``options``, ``status`` and
 ``stop_reason`` (of the branch started at ``--from``), ``branch`` (its
 points: ``mesh_frequency_hz``, ``torque``, ``stable``, ``rms`` [m],
 ``spectral_radius``), ``special_points`` (every special point of kind
@@ -21,7 +22,8 @@ symmetry-breaking pitchfork; and folds / branch points with ``"degenerate":
 true``, on a part of a branch that is vertical in f_m, see
 :class:`~gearbif.bifurcation.GearSpecialPoint`), ``folds_hz`` (the
 non-degenerate folds of the first branch), ``counters``; with ``--diagram``
-also ``diagram`` (all branches, the graph's edges, its status).
+also ``diagram`` (all branches, the graph's edges, its status). ``gearbif
+report`` reads this file (:mod:`gearbif.io.branches`).
 """
 
 from __future__ import annotations
@@ -32,9 +34,13 @@ import sys
 
 from gearbif.cli.cmd_simulate import _CASE_HELP, positive_frequency
 from gearbif.integrate.result import FailedRunError
+from gearbif.cli.outputs import check_output_file
 from gearbif.model.case import CaseError
 
 MAIN_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
+MAX_PERIOD = 1000
+"""Largest --period: every Newton step of the shooting integrates K mesh periods (and the
+integrator stops at 100000 contact events), so far longer orbits cannot be computed."""
 
 
 def register(subparsers) -> None:
@@ -90,6 +96,9 @@ def _check(args: argparse.Namespace) -> None:
         raise CaseError(f"--to: must differ from --from, got {args.f_to:g} twice")
     if args.torque is not None and not math.isfinite(args.torque):
         raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    if args.period > MAX_PERIOD:
+        raise CaseError(f"--period: must be at most {MAX_PERIOD} mesh periods (each shooting step "
+                        f"integrates K periods), got {args.period}")
     for flag, value, least in (("--period", args.period, 1), ("--max-steps", args.max_steps, 1),
                                ("--max-depth", args.max_depth, 0),
                                ("--sweep-points", args.sweep_points, 2),
@@ -100,12 +109,9 @@ def _check(args: argparse.Namespace) -> None:
         raise CaseError(f"--ds-max: must be in (0, 1], got {args.ds_max:g}")
     if not (math.isfinite(args.rtol) and 0 < args.rtol < 1e-4):
         raise CaseError(f"--rtol: must be in (0, 1e-4), got {args.rtol:g}")
-    if args.out and not args.out.lower().endswith(".json"):
-        raise CaseError(f"--out: must name a .json file, got {args.out!r}")
-    if args.plot and not args.plot.lower().endswith(".png"):
-        raise CaseError(f"--plot: must name a .png file, got {args.plot!r}")
-    if args.graph and not args.graph.lower().endswith((".graphml", ".json")):
-        raise CaseError(f"--graph: must name a .graphml or .json file, got {args.graph!r}")
+    check_output_file("--out", args.out, (".json",))
+    check_output_file("--plot", args.plot, (".png",))
+    check_output_file("--graph", args.graph, (".graphml", ".json"))
     if args.overlay_sweep and not args.plot:
         raise CaseError("--overlay-sweep: needs --plot FILE.png")
 
@@ -136,6 +142,8 @@ def payload(args, model, branch, diagram=None) -> dict:
     """The JSON result (see the module docstring)."""
     from gearbif._version import __version__
     from gearbif.bifurcation.orbit_branch import _num
+    from gearbif.io.branches import CONTINUATION_FORMAT
+    from gearbif.model.casefile import dumps_case
 
     main, other = [], []
     if diagram is None:
@@ -145,11 +153,13 @@ def payload(args, model, branch, diagram=None) -> dict:
             m, o = _rows(bid, lab, br.special_points)
             main += m
             other += o
+    torque = model.case.sun_torque if args.torque is None else args.torque
     options = {"from_hz": args.f_from, "to_hz": args.f_to, "torque": float(branch.torque[0])
-               if len(branch) else args.torque, "period": args.period,
+               if len(branch) else float(torque), "period": args.period,
                "max_steps": args.max_steps, "ds_max": args.ds_max, "rtol": args.rtol,
                "diagram": bool(args.diagram), "max_depth": args.max_depth if args.diagram else 0}
-    out = {"format": "gearbif.continuation", "case": model.case.name,
+    out = {"format": CONTINUATION_FORMAT, "case": model.case.name,
+           "case_toml": dumps_case(model.case), "command_line": list(sys.argv),
            "gearbif_version": __version__, "options": options, "status": branch.status,
            "stop_reason": branch.stop_reason, "period": branch.period_k,
            "special_points": main, "other_special_points": other,
@@ -167,8 +177,9 @@ def payload(args, model, branch, diagram=None) -> dict:
                           "branches": [{k: b[k] for k in ("id", "label", "parent", "parent_node",
                                                           "period", "status", "stop_reason",
                                                           "branch")} for b in d["branches"]],
-                          "edges": d["edges"], "counters": {"seconds": d["counters"]["seconds"],
-                                                            "points": d["counters"]["points"]}}
+                          "edges": d["edges"],
+                          "counters": {"seconds": d["counters"].get("seconds", 0.0),
+                                       "points": d["counters"].get("points", 0)}}
     return out
 
 
@@ -176,7 +187,9 @@ def _report(data: dict) -> str:
     lines = [f"case {data['case']}: period-{data['period']} orbits from "
              f"{data['options']['from_hz']:g} to {data['options']['to_hz']:g} Hz, "
              f"T = {data['options']['torque']:g} N m",
-             f"status: {data['status']} ({data['stop_reason']})",
+             f"status: {data['status']} ({data['stop_reason']})"
+             + ("; no branch: try another --from, --period or --torque"
+                if data["status"] == "start_failed" else ""),
              f"{len(data['branch'])} points, "
              f"{sum(p['stable'] for p in data['branch'])} stable"]
     rows = sorted(data["special_points"] + data["other_special_points"],
@@ -203,6 +216,8 @@ def _report(data: dict) -> str:
             lines.append(f"  {b['id']} {b['label']}: {len(b['branch'])} points, {b['status']}")
         for msg in dg["failures"]:
             lines.append(f"  failed: {msg}")
+    if data.get("not_written"):
+        lines.append(f"not written (no branch to draw): {', '.join(data['not_written'])}")
     c = data["counters"]
     lines.append(f"cost: {c.get('points', 0)} points, {c.get('flow_evaluations', 0)} flows, "
                  f"{c.get('monodromy_evaluations', 0)} monodromies, {c.get('seconds', 0.0):.1f} s")
@@ -221,6 +236,10 @@ def run(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     model = build_model(case)
     model.par(args.f_from, args.torque)
+    if args.overlay_sweep:   # refused now, not after the continuation
+        from gearbif.sweeps.sweep import check_sweep_size
+
+        check_sweep_size(args.sweep_points, 2, model, _overlay_options(args), 1, "--sweep-points")
     opts = OrbitContinuationOptions(max_steps=args.max_steps, ds_max=args.ds_max,
                                     ds=min(0.01, args.ds_max), rtol=args.rtol)
     bar, step = _progress(not args.no_progress, args.max_steps, args.f_from)
@@ -240,14 +259,16 @@ def run(args: argparse.Namespace) -> int:
     data = payload(args, model, branch, diagram)
     if args.out:
         save_json(data, args.out)
-    if args.graph:
+    if len(branch) == 0 and (args.graph or args.plot):   # nothing to draw: say so, write nothing
+        data["not_written"] = [f for f in (args.graph, args.plot) if f]
+    elif args.graph:
         graph = diagram.graph if diagram is not None else \
             diagram_graph({"b0": branch.engine_branch}, (), {"b0": branch.label})
         if args.graph.lower().endswith(".graphml"):
             to_graphml(graph, args.graph)
         else:
             atomic_write(args.graph, to_json(graph).encode("utf-8"))
-    if args.plot:
+    if args.plot and len(branch):
         _plot(args, model, branch, diagram)
     sys.stdout.write(dumps_json(data) if args.json else _report(data) + "\n")
     if branch.status not in ("completed", "bound", "max_steps"):
@@ -256,19 +277,24 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overlay_options(args):
+    from gearbif.integrate.result import SimulationOptions
+
+    return SimulationOptions(transient_periods=args.sweep_transient, periods=20,
+                             samples_per_period=50)
+
+
 def _plot(args, model, branch, diagram) -> None:
     from gearbif.plotting.branch import plot_branches, plot_diagram
 
     sweep = None
     if args.overlay_sweep:
-        from gearbif.integrate.result import SimulationOptions
         from gearbif.sweeps import frequency_sweep
 
         lo, hi = sorted((args.f_from, args.f_to))
         sweep = frequency_sweep(model, lo, hi, args.sweep_points, "both", torque=args.torque,
-                                options=SimulationOptions(transient_periods=args.sweep_transient,
-                                                          periods=20, samples_per_period=50),
-                                progress=not args.no_progress, workers=None)
+                                options=_overlay_options(args), progress=not args.no_progress,
+                                workers=None)
     if diagram is not None:
         plot_diagram(diagram, sweep=sweep, path=args.plot)
     else:

@@ -86,6 +86,15 @@ def check_operating_point(model, mesh_frequency_hz: float, torque: float | None)
             if text.startswith(field):
                 text = flag + text[len(field):]
         raise CaseError(text) from None
+def check_outputs(args: argparse.Namespace) -> None:
+    """``--out FILE`` and ``--plot`` (a .png file or a folder), before the run."""
+    from gearbif.cli.outputs import check_output_file, check_output_folder
+
+    check_output_file("--out", args.out)
+    if args.plot is not None and args.plot.lower().endswith(".png"):
+        check_output_file("--plot", args.plot)
+    else:
+        check_output_folder("--plot", args.plot)
 
 
 def positive_frequency(flag: str, value: float) -> float:
@@ -169,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
+    check_outputs(args)
     case = load_case(args.case)
     model = build_model(case)
     check_operating_point(model, f, args.torque)
