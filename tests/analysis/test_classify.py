@@ -200,3 +200,40 @@ def test_bad_evidence_rejected():
         RegimeEvidence(np.full((10, 2), np.nan))
     with pytest.raises(CaseError, match="lyapunov_error"):
         RegimeEvidence(x, lyapunov_exponent=0.1, lyapunov_error=-1.0, time_unit=1.0)
+
+
+def _logistic(n, x0=0.3, n_transient=500):
+    x, out = x0, np.empty(n)
+    for i in range(n_transient + n):
+        x = 4.0 * x * (1.0 - x)
+        if i >= n_transient:
+            out[i - n_transient] = x
+    return out
+
+
+def test_chaos_in_a_small_component_is_not_hidden_by_a_dominant_regular_one():
+    """The 0-1 test runs on every principal observable above the noise, combined by the maximum."""
+    j = np.arange(1200)
+    regular = 10 * np.cos(2 * np.pi * j / 5) + 8 * np.cos(np.sqrt(2.0) * j)
+    chaos = _logistic(1200) - 0.5
+    th = 0.7
+    x = np.c_[np.cos(th) * regular - np.sin(th) * chaos, np.sin(th) * regular + np.cos(th) * chaos]
+    res = classify_regime(RegimeEvidence(x))
+    z01 = res.evidence["zero_one"]
+    ks = [o["K"] for o in z01["observables"]]
+    assert len(ks) == 2 and abs(ks[0]) < 0.1 and ks[1] > 0.98  # the first component is regular
+    assert res.evidence["zero_one_K"] == max(ks) and z01["deciding"] == "observable 1"
+    assert res.evidence["zero_one_category"] == "chaotic"
+    assert res.regime == "chaotic" and any("rule 5" in r for r in res.rules)
+
+
+def test_oversampled_samples_do_not_vote_with_the_0_1_test():
+    # a slowly turning chaotic-looking record: 20 samples per revolution of a noisy phase
+    rng = np.random.default_rng(4)
+    phase = np.cumsum(2 * np.pi / 20 * (1 + 0.3 * rng.standard_normal(600)))
+    x = np.c_[np.cos(phase), np.sin(phase)]
+    res = classify_regime(RegimeEvidence(x))
+    assert res.evidence["zero_one"]["status"] == "oversampled"
+    assert res.evidence["zero_one_category"] == "unusable"
+    assert all(v["piece"] != "zero_one" for v in res.evidence["votes"])
+    assert any("not used" in r and "oversampled" in r for r in res.rules)

@@ -15,7 +15,15 @@ from gearbif.analysis.spectrum import (
     peak_ratio_incommensurate,
     spectral_peaks,
 )
-from gearbif.analysis.zero_one import DEFAULT_ZERO_ONE_SEED, ZeroOneResult, zero_one_test
+from gearbif.analysis.zero_one import (
+    DEFAULT_ZERO_ONE_SEED,
+    ZeroOneMultiResult,
+    ZeroOneResult,
+    principal_observables,
+    spectral_fraction,
+    zero_one_test,
+    zero_one_test_multi,
+)
 from gearbif.analysis.poincare import (
     ClosedCurveTest,
     CorrelationDimension,

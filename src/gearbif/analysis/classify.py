@@ -20,12 +20,19 @@ Lyapunov sign
     0.01`], *negative* if :math:`\\Lambda < -\\max(\\Lambda_0, E)`
     [:math:`\\Lambda_0 = 0.01`], else *zero* (zero within its error).
 0-1 test
-    K given, or computed by :func:`~gearbif.analysis.zero_one.zero_one_test`
-    (fixed seed) on the projection of the samples on their first principal
-    axis when :math:`n \\ge 100`, except for period 1 (the residual
-    fluctuation of period-1 samples is noise, which the 0-1 test reads as
-    diffusion): *chaotic* if :math:`K > K_c` [0.8], *regular* if
-    :math:`K < K_r` [0.2], else *ambiguous*.
+    K given, or computed when :math:`n \\ge 100` by
+    :func:`~gearbif.analysis.zero_one.zero_one_test_multi` (fixed seed) on the
+    :func:`~gearbif.analysis.zero_one.principal_observables` of the samples:
+    the principal components with at least a fraction [1e-3] of the first
+    one's standard deviation (at most [6]), each scaled to unit variance, K
+    per component and combined by the maximum (a regular component that
+    dominates the variance must not hide chaos in a smaller one; the floor
+    keeps solver-noise components out, which would read as diffusion).  Not
+    computed for period 1 (the residual fluctuation of period-1 samples is
+    noise).  *chaotic* if :math:`K > K_c` [0.8], *regular* if
+    :math:`K < K_r` [0.2], else *ambiguous*; a computed K whose observables
+    all look oversampled (status ``"oversampled"``) is *unusable* and does
+    not vote.
 geometry
     :func:`~gearbif.analysis.poincare.is_closed_curve` (only when no period is
     found; :math:`n \\ge 50`): *points* if the samples repeat (few distinct
@@ -105,7 +112,7 @@ from gearbif.analysis.poincare import (
     stroboscopic_period,
 )
 from gearbif.analysis.spectrum import peak_ratio_incommensurate
-from gearbif.analysis.zero_one import DEFAULT_ZERO_ONE_SEED, zero_one_test
+from gearbif.analysis.zero_one import DEFAULT_ZERO_ONE_SEED, principal_observables, zero_one_test_multi
 from gearbif.model.case import CaseError
 
 __all__ = [
@@ -214,6 +221,8 @@ class RegimeThresholds:
     zero_one_regular: float = 0.2
     zero_one_min_samples: int = 100
     zero_one_seed: int = DEFAULT_ZERO_ONE_SEED
+    zero_one_component_floor: float = 1e-3
+    zero_one_max_components: int = 6
     dimension_cloud: float = 1.2
     curve_min_samples: int = 50
     peak_tol: float = 1e-3
@@ -293,14 +302,6 @@ def _strength(margin: float, scale: float) -> float:
     return float(min(1.0, 0.5 + 0.5 * max(margin, 0.0) / max(scale, 1e-300)))
 
 
-def _first_principal_component(x: np.ndarray) -> np.ndarray:
-    centred = x - x.mean(axis=0)
-    if x.shape[1] == 1:
-        return centred[:, 0]
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    return centred @ vt[0]
-
-
 def classify_regime(evidence: RegimeEvidence, thresholds: RegimeThresholds | None = None) -> RegimeClassification:
     """Classify a steady response from independent evidence (module docstring).
 
@@ -363,16 +364,25 @@ def classify_regime(evidence: RegimeEvidence, thresholds: RegimeThresholds | Non
     info["lyapunov_sign"] = lyap_sign
 
     # --- 0-1 test ---------------------------------------------------------------
-    k_value, k_source = evidence.zero_one_k, "given"
+    k_value, k_source, k_usable = evidence.zero_one_k, "given", True
     if k_value is None and per.period == 1:
         # The fluctuation of period-1 samples is all noise (below the tolerance), and the
         # 0-1 test reads noise as diffusion: K would say "chaotic".
         rules.append("0-1 test: not computed for period 1 (the residual fluctuation is noise)")
     elif k_value is None and n >= th.zero_one_min_samples:
-        k_value = zero_one_test(_first_principal_component(x), seed=th.zero_one_seed).K
-        k_source = "computed"
+        z01 = zero_one_test_multi(principal_observables(x, th.zero_one_component_floor,
+                                                        th.zero_one_max_components),
+                                  seed=th.zero_one_seed)
+        info["zero_one"] = z01.to_dict()
+        k_value, k_source = z01.K, "computed"
+        k_usable = z01.usable
     k_cat = None
-    if k_value is not None:
+    if k_value is not None and not k_usable:
+        k_cat = "unusable"
+        why = {"oversampled": "the samples look oversampled: most of their variance is below the "
+                              "test frequencies"}.get(z01.status, "the samples do not vary")
+        rules.append(f"0-1 test: K = {k_value:.3f} ({k_source}) not used, {why} (status {z01.status})")
+    elif k_value is not None:
         if k_value > th.zero_one_chaos:
             k_cat = "chaotic"
             votes.append(("zero_one", frozenset({"chaotic"}),
