@@ -115,10 +115,73 @@ def test_verdict_sees_back_contact_in_a_response(paper_model):
 
 
 # --------------------------------------------------------------------------- the law holds
+# The law is exact for the equations of motion; two computed runs (300 and 1130 N m) differ from it
+# by (a) their integration errors and (b) the accuracy of the static equilibria they start from.
+# (a) is measured in the test against the same runs at rtol/100 (REF): the reference's own error is
+#     a small part of that (deviation of the law in v on the paper case at 3400 Hz: 1.1e-9 at rtol
+#     1e-10, 8.6e-11 at 1e-11, 3.7e-12 at 1e-12), hence the factor MARGIN_INTEGRATION = 2.
+# (b) is D0, the law's deviation of the start states (1.4e-12 of the elastic deflection), which the
+#     motion carries along: at rtol 1e-13, where (a) is gone, the deviation of q, v, the RMS, the
+#     mesh forces and the event times was at most 3.7 D0 (1500 and 3400 Hz); MARGIN_START = 10.
+# Tolerance = MARGIN_INTEGRATION * (a) + MARGIN_START * D0, and it must itself be small
+# (TOLERANCE_CEILING) for the check to mean anything.
+REF = dict(RUN, rtol=RUN["rtol"] / 100, atol=RUN["atol"] / 100)
+MARGIN_INTEGRATION, MARGIN_START = 2.0, 10.0
+TOLERANCE_CEILING = 1e-8
+
+
+def _event_times(result) -> np.ndarray:
+    return np.array([e.time for e in result.events])
+
+
+def law_deviation(low, high, shift) -> dict:
+    """Deviation of low = s + lam (high - s) per quantity, relative to its scale (events: mesh periods)."""
+    lam = low.torque / high.torque
+    elastic = lam * (high.q - shift)
+    scale_q, scale_v = np.max(np.abs(elastic)), np.max(np.abs(lam * high.v))
+    out = {"q": np.max(np.abs(low.q - shift - elastic)) / scale_q,
+           "v": np.max(np.abs(low.v - lam * high.v)) / scale_v,
+           "rms": abs(low.rms() / (lam * high.rms()) - 1.0),
+           "force": np.max(np.abs(low.mesh_force - lam * high.mesh_force)) / np.max(np.abs(low.mesh_force)),
+           "start": np.max(np.abs(low.q[0] - shift - elastic[0])) / scale_q}
+    if low.events:
+        out["events"] = np.max(np.abs(_event_times(low) - _event_times(high))) * high.mesh_frequency_hz
+    return out
+
+
+def integration_error(run, ref) -> dict:
+    """|run - ref| per quantity, relative to the same scales as :func:`law_deviation`."""
+    assert [(e.mesh, e.before, e.after) for e in run.events] == [(e.mesh, e.before, e.after) for e in ref.events]
+    out = {"q": np.max(np.abs(run.q - ref.q)), "v": np.max(np.abs(run.v - ref.v)),
+           "rms": abs(run.rms() / ref.rms() - 1.0),
+           "force": np.max(np.abs(run.mesh_force - ref.mesh_force))}
+    if run.events:
+        out["events"] = np.max(np.abs(_event_times(run) - _event_times(ref))) * run.mesh_frequency_hz
+    return out
+
+
+def law_tolerances(low, high, low_ref, high_ref, shift) -> dict:
+    """MARGIN_INTEGRATION x (measured integration error of both runs) + MARGIN_START x D0."""
+    lam = low.torque / high.torque
+    e_low, e_high = integration_error(low, low_ref), integration_error(high, high_ref)
+    scale_q = np.max(np.abs(lam * (high.q - shift)))
+    scale_v = np.max(np.abs(lam * high.v))
+    scale_f = np.max(np.abs(low.mesh_force))
+    err = {"q": (e_low["q"] + lam * e_high["q"]) / scale_q,
+           "v": (e_low["v"] + lam * e_high["v"]) / scale_v,
+           "rms": e_low["rms"] + e_high["rms"],
+           "force": (e_low["force"] + lam * e_high["force"]) / scale_f}
+    if low.events:
+        err["events"] = e_low["events"] + e_high["events"]
+    d0 = law_deviation(low, high, shift)["start"]
+    return {k: MARGIN_INTEGRATION * v + MARGIN_START * d0 for k, v in err.items()}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("f_hz, contact_loss", [(1500.0, False), (2100.0, True), (3400.0, False)])
 def test_scaling_law_holds_on_the_paper_case(paper_model, f_hz, contact_loss):
-    """300 and 1130 N m from their static equilibria: RMS ratio 300/1130 and states to 1e-9."""
+    """300 and 1130 N m from their static equilibria: states, RMS, forces and events scale by 300/1130
+    to within the measured integration error (module comment above)."""
     lam = T_LOW / T_HIGH
     high = simulate(paper_model, f_hz, torque=T_HIGH, **RUN)
     low = simulate(paper_model, f_hz, torque=T_LOW, **RUN)
@@ -127,26 +190,27 @@ def test_scaling_law_holds_on_the_paper_case(paper_model, f_hz, contact_loss):
     assert not np.any(high.contact == -1)
     verdict = torque_scaling_applies(paper_model, high)
     assert verdict.applies
-    assert low.rms() / high.rms() == pytest.approx(lam, rel=1e-9)
     s = verdict.shift
-    elastic = lam * (high.q - s)
-    assert np.max(np.abs(low.q - s - elastic)) <= 1e-9 * np.max(np.abs(elastic))
-    assert np.max(np.abs(low.v - lam * high.v)) <= 1e-9 * np.max(np.abs(lam * high.v))
+    high_ref = simulate(paper_model, f_hz, torque=T_HIGH, **REF)
+    low_ref = simulate(paper_model, f_hz, torque=T_LOW, **REF)
+    tol = law_tolerances(low, high, low_ref, high_ref, s)
+    assert max(tol.values()) < TOLERANCE_CEILING, tol
+    dev = law_deviation(low, high, s)
+    for key in tol:
+        assert dev[key] <= tol[key], (key, dev[key], tol[key])
     np.testing.assert_array_equal(low.contact, high.contact)
     assert [(e.mesh, e.before, e.after) for e in low.events] == \
         [(e.mesh, e.before, e.after) for e in high.events]
-    np.testing.assert_allclose([e.time for e in low.events], [e.time for e in high.events],
-                               rtol=0, atol=1e-9 / f_hz)
-    # scale_response gives the same (both directions)
+    assert ("events" in tol) == contact_loss
+    # scale_response gives the same (both directions): lam x high, exactly, compared with low
     down = scale_response(paper_model, high, T_LOW)
     assert down.valid and down.factor == lam and down.result.torque == T_LOW
-    assert down.rms == pytest.approx(low.rms(), rel=1e-9)
-    assert np.max(np.abs(down.result.q - low.q)) <= 1e-9 * np.max(np.abs(elastic))
-    np.testing.assert_allclose(down.result.mesh_force, low.mesh_force, rtol=0,
-                               atol=1e-9 * np.max(np.abs(low.mesh_force)))
+    assert abs(down.rms / low.rms() - 1.0) <= tol["rms"]
+    scaled = law_deviation(low, down.result, s)  # down is at T_LOW: a factor of one
+    assert scaled["q"] <= tol["q"] and scaled["v"] <= tol["v"] and scaled["force"] <= tol["force"]
     assert down.result.counters["scaled_from_torque"] == T_HIGH
     up = scale_response(paper_model, low, T_HIGH)
-    assert up.valid and up.rms == pytest.approx(high.rms(), rel=1e-9)
+    assert up.valid and abs(up.rms / high.rms() - 1.0) <= tol["rms"]
     if contact_loss:
         # no back contact while the scaled separation stays below 2b: the threshold is sharp
         b = 0.3e-3
