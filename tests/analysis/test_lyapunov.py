@@ -71,19 +71,37 @@ def lorenz_spectrum():
                              discard_chunks=10, n_chunks=1000, chunk=1.0, rtol=1e-10, atol=1e-10)
 
 
+# A finite-time exponent of a chaotic trajectory is a statistic: it depends on the trajectory
+# (start, tolerances, the machine's floating point), with the batch-means standard error as its
+# spread. Measured over three starts, 1000 chunks: l1 = 0.905..0.916 with errors 0.007..0.009
+# (a fixed 2 % band was only 2 to 2.7 standard errors wide), l2 = -0.001..0.001 with errors
+# 0.003..0.004, l3 = -14.571..-14.583 with errors 0.005..0.007. The tests allow SIGMAS standard
+# errors plus the finite-time bias of order 1/T (1e-3 here), and require the errors to be small
+# (ERROR_CEILING relative) so that the check is tight.
+SIGMAS = 4.0
+FINITE_TIME_BIAS = 1e-3
+ERROR_CEILING = 0.02
+
+
+def _within_error(value, known, error):
+    return abs(value - known) <= SIGMAS * error + FINITE_TIME_BIAS
+
+
 def test_lorenz_spectrum(lorenz_spectrum):
     r = lorenz_spectrum
     assert isinstance(r, LyapunovResult) and r.success
     l1, l2, l3 = r.exponents
-    assert l1 == pytest.approx(0.9056, rel=0.02)
-    assert abs(l2) < 0.02
-    assert l3 == pytest.approx(-14.5723, rel=0.02)
-    assert np.all(np.diff(r.exponents) <= 0)
-    # the error estimate is honest: the known values lie within a few standard errors
     assert np.all(r.error > 0) and np.all(np.isfinite(r.half_difference))
-    assert abs(l1 - 0.9056) < 4 * r.error[0] + 1e-3
-    # D_KY = 2 + (l1 + l2) / |l3| = 2.06
-    assert r.kaplan_yorke_dimension == pytest.approx(2.062, abs=0.01)
+    assert r.error[0] < ERROR_CEILING * 0.9056 and r.error[2] < ERROR_CEILING * 14.5723
+    assert r.error[1] < ERROR_CEILING
+    # the known values lie within a few standard errors (the error estimate is honest)
+    assert _within_error(l1, 0.9056, r.error[0])
+    assert _within_error(l2, 0.0, r.error[1])
+    assert _within_error(l3, -14.5723, r.error[2])
+    assert np.all(np.diff(r.exponents) <= 0)
+    # D_KY = 2 + (l1 + l2) / |l3| = 2.062; its error from those of l1, l2 (l3's is 1e-3 relative)
+    ky_error = np.hypot(r.error[0], r.error[1]) / abs(l3)
+    assert abs(r.kaplan_yorke_dimension - 2.062) <= SIGMAS * ky_error + FINITE_TIME_BIAS
 
 
 def test_lorenz_trace_identity(lorenz_spectrum):
@@ -108,7 +126,8 @@ def test_largest_lyapunov_lorenz():
     r = largest_lyapunov(LORENZ, np.array([1.0, 1.0, 20.0]), p, transient=50.0,
                          n_chunks=1000, chunk=1.0, rtol=1e-10, atol=1e-10, seed=3)
     assert r.m == 1
-    assert r.largest == pytest.approx(0.9056, rel=0.03)
+    assert r.error[0] < ERROR_CEILING * 0.9056
+    assert _within_error(r.largest, 0.9056, r.error[0])
 
 
 @pytest.mark.parametrize("zeta", [0.05, 0.3])

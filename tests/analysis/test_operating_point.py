@@ -3,6 +3,21 @@
 The frequencies come from docs/REGIMES.md (found by sweeping, not from the
 paper): 5300 Hz is a symmetric period-1 orbit with contact loss every mesh
 cycle, 5000 Hz a chaotic attractor on which the cyclic symmetry is broken.
+
+The chaotic point is checked by what holds on any trajectory of the attractor,
+not by one machine's trajectory (which the floating point of another machine,
+or another tolerance, changes after a few Lyapunov times).  Measured over eight
+trajectories (rtol 1e-8 .. 1e-10, three perturbed starts), 1000 + 200 periods:
+
+- lambda_1: with 600 averaging periods 94..116 1/s with standard errors 44..63
+  (lambda_1 / error only 1.5..2.7: "> 2 errors" failed on three of them);
+  with 2400 periods 110..123 1/s, lambda_1 / error 5.7..8.6, hence
+  LYAPUNOV_PERIODS = 2400 and the bar of 3 standard errors;
+- 0-1 test K by its documented rule (maximum over the principal
+  observables): 0.976..0.986 against the chaos threshold 0.8;
+- sun bearing imbalance 1.84..1.89 of the nominal mesh force, symmetry index
+  1.52..1.53, against 0.1 (the symmetric orbit gives < 1e-9: solver noise);
+- distinct stroboscopic points 196..200 of 200, against 150.
 """
 
 import numpy as np
@@ -10,11 +25,12 @@ import pytest
 
 from gearbif.analysis.operating_point import classify_operating_point
 from gearbif.analysis.poincare import count_distinct_points
-from gearbif.analysis.zero_one import zero_one_test
 from gearbif.integrate.result import SimulationOptions
 from gearbif.model import build_model, load_case
 
 OPTS = SimulationOptions(transient_periods=1000, periods=200, samples_per_period=50, rtol=1e-9)
+LYAPUNOV_PERIODS = 2400
+LYAPUNOV_SIGMAS = 3.0
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +45,7 @@ def periodic(model):
 
 @pytest.fixture(scope="module")
 def chaotic(model):
-    return classify_operating_point(model, 5000.0, options=OPTS, lyapunov_periods=600)
+    return classify_operating_point(model, 5000.0, options=OPTS, lyapunov_periods=LYAPUNOV_PERIODS)
 
 
 @pytest.mark.slow
@@ -51,19 +67,24 @@ def test_periodic_point_is_period_one_and_balanced(periodic):
 def test_chaotic_point_breaks_the_symmetry(chaotic):
     rec = chaotic.to_dict()
     assert rec["regime"] == "chaotic"
-    assert rec["largest_lyapunov"] > 2 * rec["largest_lyapunov_error"] > 0
+    assert rec["largest_lyapunov"] > LYAPUNOV_SIGMAS * rec["largest_lyapunov_error"] > 0
     sim = chaotic.simulation
     strobe = sim.coordinate("sun.u")[:: sim.samples_per_period]
     assert count_distinct_points(strobe[:, None], 1e-4 * np.std(strobe)) > 150
-    assert zero_one_test(strobe).K > 0.5
+    # the 0-1 test as the classifier runs it: stroboscopic samples, several principal observables
+    evidence = rec["evidence"]
+    assert evidence["zero_one"]["status"] == "ok" and evidence["zero_one_source"] == "computed"
+    assert evidence["zero_one_K"] > 0.8 and evidence["zero_one_category"] == "chaotic"
     # chaos-induced imbalance: a large fraction of the nominal mesh force
     assert rec["imbalance_force_rms_relative"] > 0.1
     assert rec["symmetry_index"] > 0.1
 
 
 @pytest.mark.slow
-def test_classification_is_reproducible(model, chaotic):
-    again = classify_operating_point(model, 5000.0, options=OPTS, lyapunov_periods=600)
-    a, b = chaotic.to_dict(), again.to_dict()
-    for key in ("regime", "period", "largest_lyapunov", "imbalance_force_rms", "confidence"):
+def test_classification_is_reproducible(model):
+    """Same input, same answer, bit for bit, on one machine (a short record is enough to show it)."""
+    short = SimulationOptions(transient_periods=300, periods=120, samples_per_period=20, rtol=1e-9)
+    a, b = (classify_operating_point(model, 5000.0, options=short, lyapunov_periods=100).to_dict()
+            for _ in range(2))
+    for key in ("regime", "period", "largest_lyapunov", "imbalance_force_rms", "confidence", "evidence"):
         assert a[key] == b[key]
