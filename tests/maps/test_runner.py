@@ -249,12 +249,9 @@ def test_point_lyapunov_and_classification_evidence(case, grid):
         assert p["regime"] == "periodic"
     assert math.isfinite(p["cost"]["seconds"]) and "lyapunov" in p["cost"]
     assert np.isfinite(p["rms"])
-    try:
-        from gearbif.analysis.imbalance import imbalance
-    except ImportError:
-        assert p["imbalance_rms"] is None and any(n.startswith("imbalance") for n in p["notes"])
-    else:
-        direct = imbalance(sim, case)
-        assert p["imbalance"]["symmetry_index"] == direct.symmetry_index
-        # the sun's translations are locked in this case: no force on its bearing
-        assert p["imbalance_rms"] == direct.bearings["sun"].rms == 0.0
+    from gearbif.analysis.imbalance import imbalance
+
+    direct = imbalance(sim, case)
+    assert p["imbalance"]["symmetry_index"] == direct.symmetry_index
+    # the sun's translations are locked in this case: no force on its bearing
+    assert p["imbalance_rms"] == direct.bearings["sun"].rms == 0.0
