@@ -11,8 +11,8 @@ trajectories (rtol 1e-8 .. 1e-10, three perturbed starts), 1000 + 200 periods:
 
 - lambda_1: with 600 averaging periods 94..116 1/s with standard errors 44..63
   (lambda_1 / error only 1.5..2.7: "> 2 errors" failed on three of them);
-  with 2400 periods 110..123 1/s, lambda_1 / error 5.7..8.6, hence
-  LYAPUNOV_PERIODS = 2400 and the bar of 3 standard errors;
+  with 2400 periods (seven of the trajectories) 108..125 1/s, lambda_1 / error
+  5.7..15, hence LYAPUNOV_PERIODS = 2400 and the bar of 3 standard errors;
 - 0-1 test K by its documented rule (maximum over the principal
   observables): 0.976..0.986 against the chaos threshold 0.8;
 - sun bearing imbalance 1.84..1.89 of the nominal mesh force, symmetry index
