@@ -16,7 +16,8 @@ trajectories (rtol 1e-8 .. 1e-10, three perturbed starts), 1000 + 200 periods:
 - 0-1 test K by its documented rule (maximum over the principal
   observables): 0.976..0.986 against the chaos threshold 0.8;
 - sun bearing imbalance 1.84..1.89 of the nominal mesh force, symmetry index
-  1.52..1.53, against 0.1 (the symmetric orbit gives < 1e-9: solver noise);
+  1.52..1.53, against 0.1 (the symmetric orbit at 5300 Hz gives 2e-14 at rtol
+  1e-8..1e-10: round-off, the bars 1e-9 and 1e-8 of the periodic test);
 - distinct stroboscopic points 196..200 of 200, against 150.
 """
 
