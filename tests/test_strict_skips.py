@@ -52,4 +52,7 @@ def test_missing_dependency_skips_fail_only_when_ci_asks(tmp_path):
 @pytest.mark.parametrize("module", ["dask", "distributed"])
 def test_dask_extras_are_installed(module):
     """The [test] extras carry dask and distributed, so the Dask map test runs (never skips)."""
-    __import__(module)
+    try:
+        __import__(module)
+    except ImportError as exc:
+        pytest.fail(f"{module} is not installed ({exc}): pip install -e '.[test]'")
