@@ -15,6 +15,9 @@ import pytest
 from gearbif import build_model, load_case
 from gearbif.bifurcation import continue_orbits
 
+# in CI a skip for a missing dependency is a failure (see strict_skips)
+from strict_skips import pytest_make_collect_report, pytest_runtest_makereport  # noqa: F401
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 
