@@ -89,7 +89,8 @@ def test_bad_map_ranges(cli, tmp_path, spec, message):
 
 # --------------------------------------------------------------------------- continue
 def test_continue_whose_start_orbit_fails_without_torque(cli, monkeypatch, tmp_path):
-    """It used to raise TypeError formatting options.torque (None): now a report and status 1."""
+    """It used to raise TypeError formatting options.torque (None): now a report and status 3
+    (a numerical failure, not bad input)."""
     real = orbit_branch.gear_periodic_orbit
 
     def one_newton_step(*args, **kwargs):   # a start orbit that genuinely does not converge
@@ -100,19 +101,19 @@ def test_continue_whose_start_orbit_fails_without_torque(cli, monkeypatch, tmp_p
     out_json = tmp_path / "c.json"
     status, out, err = cli.run("continue", CASE, "--from", "1800", "--to", "1900",
                            "--no-progress", "--out", str(out_json))
-    assert status == 1, err
+    assert status == 3, err
     assert "T = 1130 N m" in out and "status: start_failed (start orbit not found: " in out
     assert "maximum iterations (1) reached" in out and "no branch: try another --from" in out
     data = json.loads(out_json.read_text())
     assert data["options"]["torque"] == 1130.0 and data["branch"] == []
     status, out, _ = cli.run("continue", CASE, "--from", "1800", "--to", "1900",
                          "--no-progress", "--json")
-    assert status == 1 and json.loads(out)["status"] == "start_failed"
+    assert status == 3 and json.loads(out)["status"] == "start_failed"
     # nothing to draw: the plot and the graph are not written, and it says so
     plot, graph = tmp_path / "b.png", tmp_path / "g.graphml"
     status, out, err = cli.run("continue", CASE, "--from", "1800", "--to", "1900", "--diagram",
                            "--no-progress", "--plot", str(plot), "--graph", str(graph))
-    assert status == 1 and err == "", err
+    assert status == 3 and err.startswith("gearbif: failed: continue: "), err
     assert f"not written (no branch to draw): {graph}, {plot}" in out
     assert not plot.exists() and not graph.exists()
     # the report shows the failed continuation

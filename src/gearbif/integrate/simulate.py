@@ -161,12 +161,19 @@ def event_transition(index: int, sign: int) -> tuple[int, str, str]:
 def mesh_quantities(args, tau, y, mode, count: int) -> tuple[np.ndarray, np.ndarray]:
     """Mesh deflections and forces (k, nm) of the samples; NaN from row ``count`` on.
 
-    Rows before ``count`` with a non-finite state are NaN as well.
+    Rows before ``count`` with a non-finite state are NaN as well. The kernel
+    writes straight into the result arrays (no copies of the samples).
     """
     k, nm = y.shape[0], mode.shape[1]
     defl = np.full((k, nm), np.nan)
     force = np.full((k, nm), np.nan)
-    rows = np.flatnonzero(np.all(np.isfinite(y[:count]), axis=1))
+    finite = np.all(np.isfinite(y[:count]), axis=1)
+    if finite.all():
+        stiff = np.empty((count, nm))
+        gk.gear_mesh_quantities(tau[:count], y[:count], mode[:count], args, defl[:count],
+                                force[:count], stiff)
+        return defl, force
+    rows = np.flatnonzero(finite)
     if rows.size:
         d, f, stiff = (np.empty((rows.size, nm)) for _ in range(3))
         gk.gear_mesh_quantities(np.ascontiguousarray(tau[rows]), np.ascontiguousarray(y[rows]),

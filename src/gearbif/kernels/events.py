@@ -242,6 +242,29 @@ def interior_minimum(events, args, mode, F, rows, t, h, i, sgn, g_lo, g_hi, thet
 
 
 @template
+def return_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, r_lo, r_hi, ytmp, gtmp, ttol,
+                counters):
+    """Root of the return crossing of an event that fired at the start of the step.
+
+    ``g_lo`` carries the side the event fired to (its sign), ``g_hi`` the value
+    at the end, back on the other side; ``r_lo``, ``r_hi`` the rates at the ends.
+    The dense output is searched for the deepest point on the fired side, from
+    the cubic Hermite estimate and samples: from there to the end lies the
+    return crossing. When the trajectory never really left zero towards the
+    fired side (the firing was within round-off or the local error of the
+    root), the return is immediate: returns 0.0.
+    """
+    post = 1.0 if g_lo > 0.0 else -1.0
+    guess, _ = cubic_min(-post * g_lo, -post * g_hi, -post * r_lo * h, -post * r_hi * h)
+    th, v = interior_minimum(events, args, mode, F, rows, t, h, i, -post, g_lo, g_hi, guess,
+                             ytmp, gtmp, counters)
+    if th < 0.0 or v >= 0.0:
+        return 0.0
+    return locate_root(events, args, mode, F, rows, t, h, i, th, 1.0, -v * post, g_hi, ytmp, gtmp,
+                       ttol, counters)
+
+
+@template
 def event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad):
     """Uncertainty of h_i implied by the state tolerances: sum_k |dh_i/dy_k| (atol_k + rtol |y_k|)."""
     n = y.shape[0]

@@ -51,7 +51,7 @@ from .codes import (C_NDIP, C_NEVAL_EVENTS, C_NEVENT, C_NFEV, C_NGRAZE, C_NJVP, 
                     STATUS_OK, STATUS_STEP_TOO_SMALL, STATUS_TERMINAL_EVENT, StepControl,
                     step_control, template)
 from .events import (RATE_EPS, apply_saltation, cubic_min, dip_suspected, event_rates,
-                     event_tolerance, first_root, interior_minimum, locate_root)
+                     event_tolerance, first_root, interior_minimum, locate_root, return_root)
 from .stages import dense_eval, explicit_step
 
 __all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS", "METHOD_CODES",
@@ -62,7 +62,6 @@ __all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS",
 
 MAX_STAGES = dop853.N_STAGES_EXTENDED
 MAX_DENSE_ROWS = dop853.DENSE_ROWS
-MAX_POLISH = 3        # extra steps onto a located root that the redone step fell short of
 
 
 @njit(cache=True)
@@ -167,6 +166,9 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
     sign_ev = np.zeros(nev, dtype=np.int64)
     dip_ev = np.zeros(nev, dtype=np.bool_)
     fire = np.zeros(nev, dtype=np.bool_)
+    grazed = np.zeros(nev, dtype=np.bool_)    # a dip judged grazing: not searched again
+    fired_last = np.zeros(nev, dtype=np.bool_)  # fired at the start of the current step
+    immediate = np.zeros(nev, dtype=np.bool_)   # returns at once: the firing was within tolerance
     fm = np.empty(n)
     fp = np.empty(n)
     grad = np.empty(n + 1)
@@ -271,7 +273,9 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                 theta_ev[i] = 2.0
                 theta_graze[i] = 2.0
                 dip_ev[i] = False
+                immediate[i] = False
                 if (g_old[i] > 0.0) != (g_new[i] > 0.0):
+                    grazed[i] = False
                     rising = g_new[i] > g_old[i]
                     d = ev_direction[i]
                     if d != 0 and ((d > 0) != rising):
@@ -279,10 +283,20 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                     if not have_dense:
                         _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
                         have_dense = True
-                    theta_ev[i] = first_root(events, args, mode, F, rows, t, h, i, g_old[i],
-                                             g_new[i], ytmp, gtmp, ttol, counters)
+                    if fired_last[i]:
+                        # back across right after firing: the return crossing, located beyond
+                        # the deepest point on the fired side (not at a round-off root at 0)
+                        theta_ev[i] = return_root(events, args, mode, F, rows, t, h, i, g_old[i],
+                                                  g_new[i], r_old[i], r_new[i], ytmp, gtmp, ttol,
+                                                  counters)
+                        immediate[i] = theta_ev[i] == 0.0
+                    else:
+                        theta_ev[i] = first_root(events, args, mode, F, rows, t, h, i, g_old[i],
+                                                 g_new[i], ytmp, gtmp, ttol, counters)
                     sign_ev[i] = 1 if rising else -1
-                elif dip_suspected(g_old[i], g_new[i], r_old[i], r_new[i], h):
+                elif grazed[i] and (g_new[i] > 0.0) == (r_new[i] > 0.0):
+                    grazed[i] = False          # moving away from zero again: the graze is over
+                elif not grazed[i] and dip_suspected(g_old[i], g_new[i], r_old[i], r_new[i], h):
                     if not have_dense:
                         _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
                         have_dense = True
@@ -359,51 +373,13 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                 t_simul = theta_min * h + 4.0 * ttol
                 for i in range(nev):
                     fire[i] = theta_ev[i] * h <= t_simul
-                # The redone step ends within ttol of the root on the dense output. Where the
-                # integrated state has not strictly passed a firing event's root (the step
-                # and the dense output differ by the local error, or the value is 0), step
-                # on to it: a crossing that is not passed would be found again at once. An
-                # event whose integrated trajectory turns back before crossing (a dip that
-                # the dense output shows and the steps do not) does not fire: it grazed.
-                for it in range(MAX_POLISH + 1):
-                    lag = 0.0
-                    event_rates(events, args, mode, t, y, K[0], RATE_EPS * h_taken, ytmp, g_new,
-                                gtmp, r_new, counters)
-                    for i in range(nev):
-                        if not fire[i] or g_new[i] * sign_ev[i] > 0.0:
-                            continue
-                        if r_new[i] * sign_ev[i] <= 0.0 or it == MAX_POLISH:
-                            fire[i] = False           # turned back, or never crossed: grazing
-                            counters[C_NGRAZE] += 1
-                            continue
-                        lag = max(lag, 2.0 * abs(g_new[i]) / abs(r_new[i]), ttol)
-                    if lag == 0.0:
-                        break
-                    lag = max(min(lag, (1.0 - theta_min) * h), eps_t)
-                    _step(method, rhs, jvp, args, t, y, mode, lag, K, V, KV, with_var, ytmp,
-                          ynew, Vtmp, Vnew, counters)
-                    counters[C_NSTEP] += 1
-                    t += lag
-                    y[:] = ynew
-                    K[0, :] = K[fsal, :]
-                    if with_var:
-                        V[:, :] = Vnew
-                        KV[0, :, :] = KV[fsal, :, :]
-                    events(t, y, mode, args, g_new)
-                    counters[C_NEVAL_EVENTS] += 1
-                    for i in range(nev):
-                        if not fire[i] and (g_old[i] > 0.0) != (g_new[i] > 0.0):
-                            d = ev_direction[i]
-                            rising = g_new[i] > 0.0
-                            if d == 0 or (d > 0) == rising:
-                                fire[i] = True      # crossed within the polish: simultaneous
-                                sign_ev[i] = 1 if rising else -1
-                                dip_ev[i] = False
-                while i_out < n_out and t_out[i_out] <= t:
-                    # samples inside the polish (a tiny interval): the state at its end
-                    y_out[i_out, :] = y
-                    mode_out[i_out, :] = mode
-                    i_out += 1
+                # events whose root lies in this step and whose value here is within the
+                # state tolerance of zero fire as well (symmetric meshes cross together up
+                # to round-off, which can exceed the time tolerance at a tangential crossing)
+                for i in range(nev):
+                    if not fire[i] and theta_ev[i] <= 1.0:
+                        tol = event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad)
+                        fire[i] = abs(g_new[i]) <= tol
                 terminal = False
                 for i in range(nev):
                     if not fire[i]:
@@ -412,6 +388,9 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                             g_new[i] = g_old[i]
                         continue
                     rising = sign_ev[i] > 0
+                    if immediate[i]:
+                        grazed[i] = True           # fired and back within tolerance: a graze
+                        counters[C_NGRAZE] += 1
                     if with_var:
                         mode_old[:] = mode
                     on_event(i, 1 if rising else -1, t, y, mode, args)
@@ -443,6 +422,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                     jvp(t, y, mode, args, V, KV[0])
                     counters[C_NJVP] += 1
                 g_old[:] = g_new
+                fired_last[:] = fire
                 event_rates(events, args, mode, t, y, K[0], RATE_EPS * h_taken, ytmp, g_old,
                             gtmp, r_old, counters)
                 if status == STATUS_EVENT_OVERFLOW:
@@ -453,6 +433,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             else:
                 g_old[:] = g_new
                 r_old[:] = r_new
+                fired_last[:] = False
         # step-size update (PI controller)
         errc = max(err, 1e-10)
         fac = min(fac_max, max(fac_min, 0.9 * errc ** (-alpha) * err_old ** beta))
