@@ -194,7 +194,7 @@ def _counters(cnt, seconds) -> dict:
             "events": int(cnt[rk.C_NEVENT]), "seconds": float(seconds)}
 
 
-def _batch_error(rates: np.ndarray, n_batches: int) -> tuple[np.ndarray, np.ndarray]:
+def batch_error(rates: np.ndarray, n_batches: int) -> tuple[np.ndarray, np.ndarray]:
     """(batch-means standard error, half-difference) of per-chunk rates (n_chunks, m)."""
     k, m = rates.shape
     if k < 2:
@@ -235,7 +235,8 @@ def _run(kernel, head, y0, t0, transient, mode, Q, chunk, n_chunks, discard, ctr
     log_r = np.zeros((total, m))
     hist = np.zeros((total, m))
     t_end, code, done = kernel(*head, float(t0), float(transient), y0, mode, Q, float(chunk),
-                               total, discard, ctrl, ev_dir, y_end, log_r, hist, cnt)
+                               total, discard, ctrl, ev_dir, y_end, log_r, hist,
+                               np.empty((0, n)), cnt)
     if code < 0:
         text = STATUS_TEXT.get(code, f"status {code}")
         status = f"transient: {text}" if done < 0 else text
@@ -322,7 +323,7 @@ def _make_result(log_r, hist, chunk, transient, scale, unit, forcing_period, y_e
     else:
         lam = np.full(m, np.nan)
     order = np.argsort(-lam, kind="stable")
-    err, half = _batch_error(log_r / chunk, n_batches)
+    err, half = batch_error(log_r / chunk, n_batches)
     return LyapunovResult(
         exponents=lam[order] * scale, error=err[order] * scale, half_difference=half[order] * scale,
         history=hist[:, order] * scale, history_time=chunk * np.arange(1, done + 1) / scale,

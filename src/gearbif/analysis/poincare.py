@@ -177,6 +177,32 @@ def stroboscopic_period(samples, rtol: float = 1e-3, k_max: int = 16, atol: floa
     return StroboscopicPeriod(k, best, residuals, float(tol), spread)
 
 
+def transient_drift(samples) -> float:
+    """Drift between the first and second half of the samples.
+
+    .. math:: \\delta = \\frac{\\max(\\lVert\\bar x^{(1)}-\\bar x^{(2)}\\rVert,
+              |s^{(1)} - s^{(2)}|)}{s}
+
+    with :math:`\\bar x^{(h)}, s^{(h)}` the mean and RMS spread of half
+    :math:`h` and :math:`s` the spread of all samples (0 if :math:`s = 0`).
+    A settled stationary response gives :math:`\\delta \\to 0` as the record
+    grows; a decaying transient gives :math:`\\delta` of order 1.
+    """
+    x = np.asarray(samples, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.shape[0] < 4:
+        raise CaseError(f"samples: needs at least 4 samples for the drift, got {x.shape[0]}")
+    s = attractor_spread(x)
+    if s <= 0.0:
+        return 0.0
+    h = x.shape[0] // 2
+    a, b = x[:h], x[x.shape[0] - h:]
+    dmean = float(np.linalg.norm(a.mean(axis=0) - b.mean(axis=0)))
+    dspread = abs(attractor_spread(a) - attractor_spread(b))
+    return float(max(dmean, dspread) / s)
+
+
 def _cluster_labels(x: np.ndarray, tol: float) -> tuple[int, np.ndarray]:
     n = x.shape[0]
     pairs = cKDTree(x).query_pairs(r=tol, output_type="ndarray")

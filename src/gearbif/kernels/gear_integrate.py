@@ -30,11 +30,12 @@ def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_d
 
 @cached_kernel
 def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
-                     ev_direction, y_end, log_r, history, counters):
+                     ev_direction, y_end, log_r, history, y_chunks, counters):
     """:func:`gearbif.kernels.lyapunov.benettin_qr` with the gear callables fixed (cached).
 
     The same integrator and method as a simulation (``ctrl.method``).
     """
     return ly.benettin_qr(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
                           gk.gear_on_event, args, t0, transient, y0, mode, Q, chunk, n_chunks,
-                          n_discard, ctrl, ev_direction, y_end, log_r, history, counters)
+                          n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks,
+                          counters)

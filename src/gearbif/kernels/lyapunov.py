@@ -37,7 +37,7 @@ from .rk import integrate
 @template
 def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
                 t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
-                y_end, log_r, history, counters):
+                y_end, log_r, history, y_chunks, counters):
     """Integrate state and tangent vectors over ``n_chunks`` chunks with QR re-orthonormalisation.
 
     Parameters
@@ -65,6 +65,9 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     y_end : (n,) output, state at the end.
     log_r : (n_chunks, m) output, log R_jj of every chunk.
     history : (n_chunks, m) output, running exponent estimates.
+    y_chunks : (n_chunks, n) output, the state at the end of every chunk (for a
+        forced system with chunk = one forcing period: the stroboscopic samples of
+        the same trajectory); a (0, n) array records nothing.
     counters : (N_COUNTERS,) int64 cost counters (accumulated).
 
     Returns
@@ -113,6 +116,8 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
             Q[:, :] = V
             return t_end, status, c
         t = t1
+        if y_chunks.shape[0] > 0:
+            y_chunks[c, :] = y
         for i in range(n):
             for j in range(m):
                 if not np.isfinite(V[i, j]):

@@ -1,0 +1,339 @@
+"""A periodically forced system at one operating point, advanced in whole forcing periods.
+
+The regime verdict (:mod:`gearbif.analysis.verdict`) needs four things of a
+system, whatever it is: advance the trajectory by whole forcing periods,
+optionally with one tangent vector (the increments :math:`\\log\\|v\\|` of the
+Benettin/QR estimate of :math:`\\lambda_1`, one per period, and the state after
+every period: the stroboscopic samples of the same trajectory); shoot for a
+period-k orbit from the current state; measure distances in the state's own
+scale; and say whether a state keeps the system's symmetry. Two
+implementations:
+
+* :class:`GearDynamics` -- the gear model on its cached kernels (kernel state
+  ``[z, dz/dtau]``, time in mesh cycles, contact events and saltation);
+* :class:`ForcedSystemDynamics` -- any jitted system ``rhs(t, y, mode, args,
+  out)`` with ``jvp`` and a forcing period T (textbook checks).
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..integrate.flow import (STATUS_TEXT, default_atol, divergence_bound, gear_flow,
+                              initial_mode, static_deflection)
+from ..integrate.generic import ode_flow
+from ..kernels import codes
+from ..kernels.codes import step_control
+from ..kernels.gear_integrate import benettin_qr_gear
+from ..kernels.lyapunov import benettin_qr
+from ..kernels.noop import no_event_grad, no_events, no_on_event
+from ..periodic.flowmap import OdeFlowMap
+from ..periodic.gear_orbits import gear_periodic_orbit
+from ..periodic.shooting import PeriodicOrbit, ShootingOptions, find_periodic_orbit
+
+__all__ = ["Block", "ForcedDynamics", "GearDynamics", "ForcedSystemDynamics"]
+
+
+@dataclass(frozen=True)
+class Block:
+    """One advance: ``states`` after every period (periods, n), ``log_growth`` (periods,) or None."""
+
+    states: np.ndarray
+    log_growth: np.ndarray | None
+    ok: bool
+    message: str
+
+
+class ForcedDynamics(ABC):
+    """A forced system at one parameter point (see the module docstring).
+
+    Attributes: ``n`` (state size), ``forcing_period`` [s or the system's time
+    unit], ``state`` (current state, at a whole number of periods), ``periods``
+    (whole periods integrated so far), ``counters`` (cost), ``seed``.
+    """
+
+    n: int
+    forcing_period: float
+
+    def __init__(self, state: np.ndarray, seed: int = 0):
+        self.state = np.ascontiguousarray(state, dtype=float).copy()
+        rng = np.random.default_rng(seed)
+        q = rng.standard_normal((self.state.size, 1))
+        self.tangent = q / np.linalg.norm(q)
+        self.periods = 0
+        self.counters = {"periods": 0, "tangent_periods": 0, "shooting_flow_maps": 0,
+                         "shooting_monodromies": 0, "rhs_evaluations": 0, "seconds": 0.0}
+
+    def _count(self, cnt, periods: int, tangent: bool, seconds: float) -> None:
+        self.counters["periods"] += int(periods)
+        self.counters["tangent_periods"] += int(periods) if tangent else 0
+        self.counters["rhs_evaluations"] += int(cnt[codes.C_NFEV])
+        self.counters["seconds"] += float(seconds)
+
+    @abstractmethod
+    def advance(self, periods: int, tangent: bool) -> Block:
+        """Integrate ``periods`` forcing periods from the current state (it moves on)."""
+
+    def shoot(self, k: int) -> PeriodicOrbit:
+        """Newton shooting for a period-k orbit from the current state."""
+        return self.shoot_from(k, self.state)
+
+    @abstractmethod
+    def shoot_from(self, k: int, x0: np.ndarray) -> PeriodicOrbit:
+        """Newton shooting for a period-k orbit from x0 (the trajectory does not move)."""
+
+    @abstractmethod
+    def orbit_points(self, orbit: PeriodicOrbit) -> np.ndarray:
+        """The k stroboscopic points (k, n) of a period-k orbit."""
+
+    @abstractmethod
+    def section(self, states: np.ndarray) -> np.ndarray:
+        """Stroboscopic samples in comparable units (rows of ``states``)."""
+
+    @abstractmethod
+    def scale(self, x: np.ndarray) -> float:
+        """Length of reference for a distance near the state x."""
+
+    def symmetric(self, state: np.ndarray) -> bool | None:
+        """Whether a state keeps the system's symmetry (None: no symmetry to keep)."""
+        return None
+
+    def breaks_symmetry(self, vector: np.ndarray) -> bool | None:
+        """Whether a direction (e.g. a Floquet vector) leaves the symmetric subspace."""
+        return None
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Move the trajectory to x (a push-off, a restart)."""
+        self.state = np.ascontiguousarray(x, dtype=float).copy()
+
+    def distance_to(self, points: np.ndarray, x: np.ndarray | None = None) -> float:
+        """Distance of x (default: the state) to the nearest of ``points``, relative to scale."""
+        x = self.state if x is None else x
+        d = float(np.min(np.linalg.norm(points - x[None, :], axis=1)))
+        return d / self.scale(points[0])
+
+
+class GearDynamics(ForcedDynamics):
+    """The gear model at (f_m, T) on its cached kernels (module docstring).
+
+    The state is the kernel state at tau = integer (the mesh phase of every
+    stroboscopic sample is the same); the section coordinates are
+    ``[z - z_eq, (dz/dtau) / 2 pi]`` (metres: the velocity divided by the mesh
+    angular frequency), relative to the static equilibrium at the torque.
+    """
+
+    def __init__(self, model, mesh_frequency_hz: float, torque: float, state: np.ndarray, *,
+                 rtol: float = 1e-8, method: str = "dop853", shooting_rtol: float = 1e-10,
+                 seed: int = 0, max_steps: int = 100_000_000):
+        super().__init__(state, seed)
+        self.model = model
+        self.f = float(mesh_frequency_hz)
+        self.T = float(torque)
+        self.args = model.args(self.f, self.T)
+        self.n = 2 * model.n
+        self.forcing_period = 1.0 / self.f
+        self.rtol = float(rtol)
+        self.atol = default_atol(model, self.rtol, factor=1.0)
+        self.method = method
+        self.shooting_rtol = float(shooting_rtol)
+        self.max_steps = int(max_steps)
+        self.tau = 0.0
+        self.mode = initial_mode(model, self.args, 0.0, self.state)
+        self.z_eq = model.equilibrium_state(self.T)
+        self.length = static_deflection(model) + (float(np.max(model.arrays.b))
+                                                  if model.arrays.b.size else 0.0)
+        names = model.dof_names
+        self._sun = [i for i, nm in enumerate(names) if nm in ("sun.x", "sun.y")]
+        self.ctrl = step_control(method, self.rtol, self.atol, self.n, max_steps=self.max_steps,
+                                 y_bound=divergence_bound(model))
+
+    def set_state(self, x: np.ndarray) -> None:
+        super().set_state(x)
+        self.mode = initial_mode(self.model, self.args, 0.0, self.state)
+
+    def advance(self, periods: int, tangent: bool) -> Block:
+        periods = int(periods)
+        cnt = np.zeros(codes.N_COUNTERS, dtype=np.int64)
+        wall = time.perf_counter()
+        if tangent:
+            y_end = np.empty(self.n)
+            log_r = np.zeros((periods, 1))
+            hist = np.zeros((periods, 1))
+            y_chunks = np.full((periods, self.n), np.nan)
+            ev_dir = np.zeros(2 * self.model.n_mesh, dtype=np.int64)
+            t_end, code, done = benettin_qr_gear(
+                self.args, float(self.tau), 0.0, self.state, self.mode, self.tangent, 1.0,
+                periods, 0, self.ctrl, ev_dir, y_end, log_r, hist, y_chunks, cnt)
+            ok = code >= 0
+            done = max(int(done), 0)
+            states, growth = y_chunks[:done], log_r[:done, 0]
+            message = "ok" if ok else STATUS_TEXT.get(code, f"status {code}")
+            end = y_end
+        else:
+            tau_out = self.tau + np.arange(1, periods + 1, dtype=float)
+            fr = gear_flow(self.model, self.args, self.state, float(self.tau),
+                           float(self.tau + periods), rtol=self.rtol, atol=self.atol,
+                           mode0=self.mode, tau_out=tau_out, max_events=0, counters=cnt,
+                           max_steps=self.max_steps, method=self.method)
+            ok = fr.ok
+            done = int(np.searchsorted(tau_out, fr.tau_end + 1e-9, side="right")) if not ok \
+                else periods
+            states, growth = fr.y_out[:done].copy(), None
+            message = fr.message
+            end = fr.y_end
+            self.mode = fr.mode_end
+        self._count(cnt, done, tangent, time.perf_counter() - wall)
+        self.periods += done
+        self.tau += done
+        if ok:
+            self.state = np.ascontiguousarray(end, dtype=float).copy()
+        elif done:
+            self.state = states[-1].copy()
+        return Block(states, growth, ok, message)
+
+    def shoot_from(self, k: int, x0: np.ndarray) -> PeriodicOrbit:
+        orbit = gear_periodic_orbit(self.model, self.f, self.T, period=int(k),
+                                    initial=np.asarray(x0, dtype=float), transient_periods=0,
+                                    rtol=self.shooting_rtol,
+                                    options=ShootingOptions(max_iter=12))
+        c = orbit.counters
+        self.counters["shooting_flow_maps"] += int(c.get("flow_evaluations", 0))
+        self.counters["shooting_monodromies"] += int(c.get("monodromy_evaluations", 0))
+        self.counters["rhs_evaluations"] += int(c.get("rhs_evaluations", 0))
+        self.counters["seconds"] += float(c.get("seconds", 0.0))
+        return orbit
+
+    def orbit_points(self, orbit: PeriodicOrbit) -> np.ndarray:
+        k = orbit.period_k
+        x0 = np.ascontiguousarray(orbit.x0, dtype=float)
+        if k == 1:
+            return x0[None, :]
+        fr = gear_flow(self.model, self.args, x0, 0.0, float(k - 1), rtol=self.shooting_rtol,
+                       atol=default_atol(self.model, self.shooting_rtol),
+                       tau_out=np.arange(1.0, float(k)), max_events=0)
+        return np.vstack([x0[None, :], fr.y_out])
+
+    def section(self, states: np.ndarray) -> np.ndarray:
+        n = self.model.n
+        s = np.asarray(states, dtype=float)
+        return np.concatenate([s[:, :n] - self.z_eq[None, :n], s[:, n:] / (2.0 * np.pi)],
+                              axis=1)
+
+    def scale(self, x: np.ndarray) -> float:
+        return float(np.linalg.norm(np.asarray(x) - self.z_eq)) + self.length
+
+    def symmetric(self, state: np.ndarray) -> bool | None:
+        if not self._sun:
+            return None
+        n = self.model.n
+        idx = self._sun + [n + i for i in self._sun]
+        return bool(np.max(np.abs(np.asarray(state)[idx])) <= 1e-6 * self.length)
+
+    def breaks_symmetry(self, vector: np.ndarray) -> bool | None:
+        if not self._sun:
+            return None
+        n = self.model.n
+        v = np.abs(np.asarray(vector))
+        idx = self._sun + [n + i for i in self._sun]
+        return bool(np.max(v[idx]) > 1e-3 * np.max(v))
+
+
+class ForcedSystemDynamics(ForcedDynamics):
+    """A jitted system ``rhs(t, y, mode, args, out)``, ``jvp``, forced with period T.
+
+    The section coordinates are the state itself; distances are relative to
+    ``state_scale`` plus the state's size. The Benettin kernel is compiled per
+    system and process (it takes the system's callables).
+    """
+
+    def __init__(self, rhs, jvp, args, forcing_period: float, state, *, rtol: float = 1e-10,
+                 atol: float = 1e-12, state_scale: float = 1.0, method: str = "dop853",
+                 shooting_rtol: float = 1e-11, seed: int = 0, max_steps: int = 10_000_000):
+        super().__init__(state, seed)
+        self.rhs, self.jvp, self.args = rhs, jvp, args
+        self.n = self.state.size
+        self.forcing_period = float(forcing_period)
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.state_scale = float(state_scale)
+        self.method = method
+        self.shooting_rtol = float(shooting_rtol)
+        self.max_steps = int(max_steps)
+        self.t = 0.0
+        self.mode = np.zeros(1, dtype=np.int64)
+        self.ctrl = step_control(method, self.rtol, self.atol, self.n, max_steps=self.max_steps)
+
+    def advance(self, periods: int, tangent: bool) -> Block:
+        periods = int(periods)
+        T = self.forcing_period
+        cnt = np.zeros(codes.N_COUNTERS, dtype=np.int64)
+        wall = time.perf_counter()
+        if tangent:
+            y_end = np.empty(self.n)
+            log_r = np.zeros((periods, 1))
+            hist = np.zeros((periods, 1))
+            y_chunks = np.full((periods, self.n), np.nan)
+            t_end, code, done = benettin_qr(
+                self.rhs, self.jvp, no_events, no_event_grad, no_on_event, self.args,
+                float(self.t), 0.0, self.state, self.mode, self.tangent, T, periods, 0,
+                self.ctrl, np.zeros(0, dtype=np.int64), y_end, log_r, hist, y_chunks, cnt)
+            ok = code >= 0
+            done = max(int(done), 0)
+            states, growth = y_chunks[:done], log_r[:done, 0]
+            message = "ok" if ok else STATUS_TEXT.get(code, f"status {code}")
+            end = y_end
+        else:
+            t_out = self.t + T * np.arange(1, periods + 1, dtype=float)
+            fr = ode_flow(self.rhs, self.args, self.state, self.t, self.t + periods * T,
+                          rtol=self.rtol, atol=self.atol, t_out=t_out, counters=cnt,
+                          max_steps=self.max_steps, method=self.method)
+            ok = fr.ok
+            done = periods if ok else int(np.searchsorted(t_out, fr.t_end, side="right"))
+            states, growth, message, end = fr.y_out[:done].copy(), None, fr.message, fr.y_end
+        self._count(cnt, done, tangent, time.perf_counter() - wall)
+        self.periods += done
+        self.t += done * T
+        if ok:
+            self.state = np.ascontiguousarray(end, dtype=float).copy()
+        elif done:
+            self.state = states[-1].copy()
+        return Block(states, growth, ok, message)
+
+    def _flowmap(self, k: int) -> OdeFlowMap:
+        args = self.args
+        # the phase of the section is the current time modulo T (the same for every sample)
+        t0 = float(np.fmod(self.t, self.forcing_period))
+        return OdeFlowMap(self.rhs, self.jvp, lambda p: args, self.forcing_period, self.n,
+                          period_k=int(k), t0=t0, rtol=self.shooting_rtol,
+                          atol=self.atol * self.shooting_rtol / self.rtol,
+                          state_scale=self.state_scale)
+
+    def shoot_from(self, k: int, x0: np.ndarray) -> PeriodicOrbit:
+        fm = self._flowmap(k)
+        orbit = find_periodic_orbit(fm, x0, 0.0, ShootingOptions(max_iter=15))
+        c = fm.counters.snapshot()
+        self.counters["shooting_flow_maps"] += int(c["flow_evaluations"])
+        self.counters["shooting_monodromies"] += int(c["monodromy_evaluations"])
+        self.counters["rhs_evaluations"] += int(c["rhs_evaluations"])
+        self.counters["seconds"] += float(c["seconds"])
+        return orbit
+
+    def orbit_points(self, orbit: PeriodicOrbit) -> np.ndarray:
+        k = orbit.period_k
+        x0 = np.ascontiguousarray(orbit.x0, dtype=float)
+        if k == 1:
+            return x0[None, :]
+        T = self.forcing_period
+        t0 = float(np.fmod(self.t, T))
+        fr = ode_flow(self.rhs, self.args, x0, t0, t0 + (k - 1) * T, rtol=self.shooting_rtol,
+                      atol=self.atol, t_out=t0 + T * np.arange(1, k), method=self.method)
+        return np.vstack([x0[None, :], fr.y_out])
+
+    def section(self, states: np.ndarray) -> np.ndarray:
+        return np.asarray(states, dtype=float)
+
+    def scale(self, x: np.ndarray) -> float:
+        return float(np.linalg.norm(x)) + self.state_scale

@@ -1,0 +1,542 @@
+"""One verdict per operating point: simulate, gather evidence until it resolves, decide.
+
+Every entry point that labels a regime (``gearbif classify``, the Python API,
+map points, sweep regime strips, ``gearbif run``'s examples, the report) calls
+:func:`classify_operating_point` (gear) or :func:`classify_forced_system` (any
+jitted forced system), so the same inputs give the same verdict everywhere.
+
+The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDynamics`)
+---------------------------------------------------------------------------------------
+1. **Transient** of ``transient_periods`` forcing periods from the start state.
+2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
+   samples and the first increments of :math:`\\lambda_1`.
+3. **Periodic by proof.** Periods k <= k_max whose return distance
+   :math:`\\mathrm{median}_i\\|x_{i+k} - x_i\\|` is below ``candidate_distance``
+   of the state scale (smallest first, multiples of a candidate skipped) are
+   tried by Newton shooting from the current state. A converged orbit with
+   every Floquet multiplier inside the unit circle is accepted once the
+   trajectory is seen to approach it (its distance halves over
+   :math:`k\\lceil \\ln 4 / -\\ln\\max|\\mu|\\rceil` periods, at most 50). A
+   converged *unstable* orbit near the trajectory (e.g. a symmetric orbit that
+   is transversally unstable) is recorded, and the trajectory is pushed off it
+   along its most unstable Floquet vector by ``push_off`` of the state scale,
+   so that it does not linger there for hundreds of periods.
+4. **Blocks** of ``block_periods`` periods with the tangent vector, until the
+   rules of :mod:`gearbif.analysis.verdict_rules` decide and the section
+   statistics agree between consecutive blocks, or the budget of
+   ``max_periods`` periods after the transient is spent. The exponent is the
+   mean of the per-period increments since the last push-off (after
+   ``align_periods`` of frame alignment), its error the batch-means standard
+   error. A period found in the samples is tried by shooting again.
+5. **Record** of ``record_periods`` periods (``samples_per_period`` each, on the
+   orbit for a periodic verdict) for the spectrum, the bearing imbalance and
+   the figures.
+
+The verdict says what it used (periods, shooting flow maps, seconds) and why
+it decided; ``undetermined`` comes with the reason, never a guess.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ..model.case import CaseError
+from .dynamics import ForcedDynamics, ForcedSystemDynamics, GearDynamics
+from .lyapunov import batch_error
+from .poincare import is_closed_curve, stroboscopic_period, transient_drift
+from .verdict_rules import (Decision, LyapunovEvidence, OrbitEvidence, SectionEvidence,
+                            VerdictThresholds, decide, lyapunov_category)
+from .zero_one import principal_observables, zero_one_test_multi
+
+__all__ = ["VerdictOptions", "Verdict", "assess", "classify_operating_point",
+           "classify_forced_system", "SYMMETRY_SYMMETRIC", "SYMMETRY_BROKEN"]
+
+#: sun bearing force relative to the nominal mesh force below which a response keeps the
+#: cyclic symmetry (solver noise measures 1e-14 .. 1e-13 on the paper's cases) and above
+#: which the symmetry is broken (the chaotic points with imbalance measure ~1)
+SYMMETRY_SYMMETRIC = 1e-6
+SYMMETRY_BROKEN = 1e-3
+
+
+@dataclass(frozen=True)
+class VerdictOptions:
+    """Budgets and tolerances of the verdict pipeline (module docstring for each stage)."""
+
+    transient_periods: int = 200
+    probe_periods: int = 50
+    block_periods: int = 250
+    max_periods: int = 4000
+    align_periods: int = 20
+    section_samples: int = 1000
+    shooting: bool = True
+    max_candidates: int = 3
+    candidate_distance: float = 0.2
+    on_orbit: float = 1e-3
+    push_off: float = 1e-4
+    max_push_offs: int = 2
+    record_periods: int = 50
+    samples_per_period: int = 100
+    rtol: float = 1e-8
+    shooting_rtol: float = 1e-10
+    method: str = "dop853"
+    seed: int = 0
+    n_batches: int = 20
+    thresholds: VerdictThresholds = field(default_factory=VerdictThresholds)
+
+    def __post_init__(self):
+        ints = {"transient_periods": 0, "probe_periods": 40, "block_periods": 50,
+                "max_periods": 0, "align_periods": 0, "section_samples": 50,
+                "max_candidates": 0, "max_push_offs": 0, "record_periods": 1,
+                "samples_per_period": 4, "seed": 0, "n_batches": 2}
+        for name, lo in ints.items():
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+                raise CaseError(f"verdict.{name}: must be an integer >= {lo}, got {v!r}")
+        for name in ("candidate_distance", "on_orbit", "push_off"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and 0 < v < 1):
+                raise CaseError(f"verdict.{name}: must be in (0, 1), got {v!r}")
+        from ..model.limits import check_rtol
+
+        check_rtol(self.rtol, "verdict.rtol")
+        check_rtol(self.shooting_rtol, "verdict.shooting_rtol")
+        if self.method not in ("dp5", "dop853"):
+            raise CaseError(f"verdict.method: one of dp5, dop853, got {self.method!r}")
+        if not isinstance(self.thresholds, VerdictThresholds):
+            raise CaseError("verdict.thresholds: must be a VerdictThresholds")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["thresholds"] = self.thresholds.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "VerdictOptions":
+        d = dict(data)
+        if isinstance(d.get("thresholds"), dict):
+            d["thresholds"] = VerdictThresholds(**d["thresholds"])
+        try:
+            return cls(**d)
+        except TypeError as exc:
+            raise CaseError(f"verdict options: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The regime of one attractor with its evidence, cost and reasons.
+
+    ``regime``: periodic, quasiperiodic, chaotic, not_settled or undetermined
+    (``period`` for periodic); ``symmetry``: "symmetric", "symmetry broken",
+    "weakly broken" or "not applicable" (gear: from the sun bearing force
+    relative to the nominal mesh force); ``rule`` the deciding row of the
+    decision table; ``final_state`` the state reached (flow-map units: the
+    gear's kernel state), from which a chain continues; ``record`` the recorded
+    response (a SimulationResult for the gear, not serialised).
+    """
+
+    regime: str
+    period: int | None
+    confidence: float
+    rule: str
+    reasons: tuple
+    contradictions: tuple
+    symmetry: str
+    lyapunov: LyapunovEvidence | None
+    orbit: OrbitEvidence | None
+    unstable_orbits: tuple
+    section: SectionEvidence | None
+    measures: dict
+    budget: dict
+    status: str
+    final_state: np.ndarray | None = None
+    record: object = None
+    point: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """"period 2", "chaotic", "undetermined", ... (with the symmetry for the gear)."""
+        base = f"period {self.period}" if self.regime == "periodic" else self.regime.replace("_", " ")
+        return base if self.symmetry in ("not applicable", "") else f"{base}, {self.symmetry}"
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable record (the ``classify --json`` output, a map point's verdict)."""
+        return {**self.point, "status": self.status, "regime": self.regime, "period": self.period,
+                "symmetry": self.symmetry, "confidence": self.confidence, "rule": self.rule,
+                "reasons": list(self.reasons), "contradictions": list(self.contradictions),
+                "lyapunov": None if self.lyapunov is None else self.lyapunov.to_dict(),
+                "orbit": None if self.orbit is None else self.orbit.to_dict(),
+                "unstable_orbits": [o.to_dict() for o in self.unstable_orbits],
+                "section": None if self.section is None else self.section.to_dict(),
+                "measures": self.measures, "budget": self.budget}
+
+
+# --------------------------------------------------------------------------- evidence
+def _lyapunov(growth: np.ndarray, T: float, opts: VerdictOptions) -> LyapunovEvidence | None:
+    g = growth[opts.align_periods:]
+    if g.size < 2 * opts.n_batches:
+        return None
+    err, _ = batch_error(g[:, None], opts.n_batches)
+    return LyapunovEvidence(float(g.mean() / T), float(err[0] / T), int(g.size), float(T))
+
+
+def _section(x: np.ndarray, previous: SectionEvidence | None,
+             th: VerdictThresholds) -> SectionEvidence:
+    n = x.shape[0]
+    drift = transient_drift(x) if n >= 4 else 0.0
+    per = stroboscopic_period(x, k_max=th.k_max)
+    if per.period is not None:
+        sec = SectionEvidence(n, "points", per.period, drift=drift)
+        stable = previous is not None and previous.geometry == "points" \
+            and previous.period == per.period
+        return replace(sec, stable=stable)
+    dim = dist = k01 = None
+    geometry = "cloud"
+    if n >= 50:
+        curve = is_closed_curve(x)
+        dim, dist = float(curve.dimension), float(curve.distinct_fraction)
+        geometry = "curve" if curve.is_curve else "cloud"
+    if n >= 100:
+        k01 = float(zero_one_test_multi(principal_observables(x)).K)
+    stable = (previous is not None and previous.geometry == geometry and dim is not None
+              and previous.dimension is not None and abs(previous.dimension - dim) <= 0.15
+              and abs(previous.distinct_fraction - dist) <= 0.1)
+    return SectionEvidence(n, geometry, None, dim, dist, drift, k01, None, stable)
+
+
+def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> list[int]:
+    r"""Periods k whose return distance is small against the samples' spread, smallest first.
+
+    The return distance :math:`\mathrm{median}_i\|x_{i+k} - x_i\|` of samples
+    near a period-k orbit is a small fraction of their spread (a converging or
+    departing trajectory) or zero (on the orbit); for chaotic samples it is
+    about :math:`\sqrt 2` times the spread. Multiples of a candidate are skipped.
+    """
+    n = states.shape[0]
+    spread = float(np.sqrt(np.mean(np.sum((states - states.mean(axis=0)) ** 2, axis=1))))
+    floor = 1e-9 * dyn.scale(states[-1])
+    dist = {}
+    for k in range(1, min(opts.thresholds.k_max, (n - 1) // 2) + 1):
+        dist[k] = float(np.median(np.linalg.norm(states[k:] - states[:-k], axis=1)))
+    out: list[int] = []
+    for k in sorted((k for k, d in dist.items() if d <= opts.candidate_distance * spread + floor),
+                    key=lambda k: (dist[k], k)):
+        if not any(k % c == 0 for c in out):
+            out.append(k)
+    return sorted(out)[:opts.max_candidates]
+
+
+def _minimal_period(points: np.ndarray, dyn: ForcedDynamics) -> int:
+    """The smallest d dividing k with P^d(x0) = x0 (to 1e-6 of the state scale)."""
+    k = points.shape[0]
+    tol = 1e-6 * dyn.scale(points[0])
+    for d in range(1, k):
+        if k % d == 0 and np.linalg.norm(points[d] - points[0]) <= tol:
+            return d
+    return k
+
+
+def _orbit_evidence(dyn: ForcedDynamics, orbit, d0, d1=None, approach=0,
+                    expected=None) -> OrbitEvidence:
+    mu = np.asarray(orbit.multipliers)
+    top = int(np.argmax(np.abs(mu))) if mu.size else 0
+    unstable = not orbit.stable and mu.size
+    return OrbitEvidence(
+        period=int(orbit.period_k), converged=orbit.converged, stable=bool(orbit.stable),
+        max_multiplier=float(np.max(np.abs(mu))) if mu.size else math.nan,
+        multipliers=tuple(complex(m) for m in mu[:6]), distance=d0, distance_after=d1,
+        approach_periods=int(approach), expected_ratio=expected, symmetric=dyn.symmetric(orbit.x0),
+        unstable_breaks_symmetry=(dyn.breaks_symmetry(np.real(orbit.floquet_vectors[:, top]))
+                                  if unstable else None),
+        residual=float(orbit.residual_norm), iterations=int(orbit.iterations),
+        status=orbit.status)
+
+
+class _Run:
+    """The state of one assessment: accumulated evidence since the last push-off."""
+
+    def __init__(self, dyn: ForcedDynamics, opts: VerdictOptions):
+        self.dyn, self.opts, self.th = dyn, opts, opts.thresholds
+        self.growth: list[np.ndarray] = []
+        self.states: list[np.ndarray] = []
+        self.unstable: list[OrbitEvidence] = []
+        self.orbit: OrbitEvidence | None = None
+        self.tried: set = set()
+        self.pushes = 0
+        self.used = 0
+        self.section: SectionEvidence | None = None
+        self.lyap: LyapunovEvidence | None = None
+        self.failure: str | None = None
+        self.orbit_x0: np.ndarray | None = None
+
+    def advance(self, periods: int, tangent: bool) -> bool:
+        blk = self.dyn.advance(periods, tangent)
+        self.used += blk.states.shape[0]
+        if blk.states.shape[0]:
+            self.states.append(blk.states)
+            if blk.log_growth is not None:
+                self.growth.append(blk.log_growth)
+        if not blk.ok:
+            self.failure = blk.message
+        return blk.ok
+
+    def reset(self) -> None:
+        self.growth, self.states, self.section, self.lyap = [], [], None, None
+
+    def forget_transient(self) -> None:
+        """Keep only the latest block: what came before was still drifting."""
+        self.growth, self.states = self.growth[-1:], self.states[-1:]
+
+    def evidence(self) -> None:
+        g = np.concatenate(self.growth) if self.growth else np.empty(0)
+        self.lyap = _lyapunov(g, self.dyn.forcing_period, self.opts)
+        s = np.concatenate(self.states)[-self.opts.section_samples:]
+        self.section = _section(self.dyn.section(s), self.section, self.th)
+
+    def shoot(self, candidates) -> bool:
+        """Try the candidate periods; True when one proves a periodic attractor."""
+        dyn = self.dyn
+        for k in candidates:
+            key = (k, self.pushes, self.used // max(self.opts.block_periods, 1))
+            if key in self.tried or self.used >= self.opts.max_periods:
+                continue
+            self.tried.add(key)
+            orbit = dyn.shoot(k)
+            if not orbit.converged:
+                continue
+            points = dyn.orbit_points(orbit)
+            d = _minimal_period(points, dyn)
+            if d < k:
+                # a fixed point of P^d found as one of P^k: its own multipliers are P^d's
+                key = (d, self.pushes, self.used // max(self.opts.block_periods, 1))
+                self.tried.add(key)
+                orbit = dyn.shoot_from(d, points[0])
+                if not orbit.converged:
+                    continue
+                points = dyn.orbit_points(orbit)
+            d0 = dyn.distance_to(points)
+            if orbit.stable:
+                mu = float(np.max(np.abs(orbit.multipliers)))
+                reps = 1 if mu <= 0.25 else int(math.ceil(math.log(4.0) / -math.log(max(mu, 1e-300))))
+                approach = int(min(k * max(reps, 1), 50 * k, max(self.opts.max_periods - self.used, k)))
+                approach -= approach % k
+                approach = max(approach, k)
+                if not self.advance(approach, tangent=True):
+                    return False
+                d1 = dyn.distance_to(points)
+                ev = _orbit_evidence(dyn, orbit, d0, d1, approach,
+                                     expected=mu ** (approach // k))
+                self.orbit = ev
+                if ev.proves_periodic(self.th):
+                    self.orbit_x0 = np.asarray(orbit.x0, dtype=float)
+                    return True
+            else:
+                ev = _orbit_evidence(dyn, orbit, d0)
+                self.unstable.append(ev)
+                if d0 <= self.opts.on_orbit and self.pushes < self.opts.max_push_offs:
+                    # the trajectory sits on an orbit it is leaving: let it go, along the
+                    # most unstable direction, instead of waiting for round-off to grow
+                    self.push_off(orbit, points)
+                    return False
+        return False
+
+    def push_off(self, orbit, points) -> None:
+        dyn = self.dyn
+        mu = np.asarray(orbit.multipliers)
+        v = np.real(orbit.floquet_vectors[:, int(np.argmax(np.abs(mu)))])
+        if not np.any(v):
+            v = np.imag(orbit.floquet_vectors[:, int(np.argmax(np.abs(mu)))])
+        j = int(np.argmin(np.linalg.norm(points - dyn.state[None, :], axis=1)))
+        base = points[j]
+        dyn.set_state(base + self.opts.push_off * dyn.scale(base) * v / np.linalg.norm(v))
+        self.pushes += 1
+        self.reset()
+
+
+def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=None):
+    """Run the pipeline (module docstring) on a dynamics object: (Decision, _Run).
+
+    ``progress``: optional callable ``progress(periods_used, budget, text)``.
+    """
+    opts = opts or VerdictOptions()
+    run = _Run(dyn, opts)
+    th = opts.thresholds
+    say = progress or (lambda *a: None)
+    if opts.transient_periods:
+        blk = dyn.advance(opts.transient_periods, tangent=False)
+        if not blk.ok:
+            run.failure = f"transient: {blk.message}"
+            return None, run
+    say(0, opts.max_periods, "probe")
+    if not run.advance(opts.probe_periods, tangent=True):
+        return None, run
+    if opts.shooting:
+        probe = np.concatenate(run.states)
+        if run.shoot(_candidates(probe, dyn, opts)):
+            run.evidence()
+            return decide(run.orbit, run.lyap, run.section, th, final=True,
+                          unstable_orbits=tuple(run.unstable)), run
+    decision = None
+    while True:
+        final = run.used >= opts.max_periods
+        if run.states and sum(s.shape[0] for s in run.states) >= opts.block_periods // 2:
+            run.evidence()
+            sec = run.section
+            if (opts.shooting and not final and sec.geometry == "points"
+                    and lyapunov_category(run.lyap, th) != "positive"):
+                if run.shoot([sec.period]):
+                    run.evidence()
+                    return decide(run.orbit, run.lyap, run.section, th, final=True,
+                                  unstable_orbits=tuple(run.unstable)), run
+            decision = decide(run.orbit if run.orbit and run.orbit.proves_periodic(th) else None,
+                              run.lyap, run.section, th, final=final,
+                              unstable_orbits=tuple(run.unstable))
+            if not decision.pending:
+                return decision, run
+            if sec.drift > th.drift_max:
+                run.forget_transient()
+        if final:
+            if decision is None:
+                decision = decide(None, run.lyap, run.section, th, final=True,
+                                  unstable_orbits=tuple(run.unstable))
+            return decision, run
+        say(run.used, opts.max_periods, "evidence")
+        step = min(opts.block_periods, opts.max_periods - run.used)
+        if not run.advance(step, tangent=True):
+            return None, run
+
+
+def _budget(dyn: ForcedDynamics, run: _Run, wall: float) -> dict:
+    return {**dyn.counters, "evidence_periods": int(run.used), "push_offs": int(run.pushes),
+            "shooting_attempts": len(run.tried), "wall_seconds": time.perf_counter() - wall}
+
+
+def _failed(point, dyn, run, wall, message) -> Verdict:
+    return Verdict("undetermined", None, 0.0, "-", (f"the integration failed: {message}",), (),
+                   "not applicable", None, None, tuple(run.unstable), None, {},
+                   _budget(dyn, run, wall), f"failed: {message}", None, None, point)
+
+
+# --------------------------------------------------------------------------- front ends
+def classify_forced_system(rhs, jvp, args, forcing_period: float, y0, *,
+                           options: VerdictOptions | None = None, state_scale: float = 1.0,
+                           rtol: float = 1e-10, atol: float = 1e-12) -> Verdict:
+    """The verdict of the attractor reached from y0 by a jitted forced system.
+
+    ``rhs(t, y, mode, args, out)`` and ``jvp(t, y, mode, args, V, out)`` as for
+    :func:`gearbif.integrate.generic.ode_flow`; ``forcing_period`` T in the
+    system's time unit (exponents are reported per that unit).
+    """
+    opts = options or VerdictOptions(rtol=rtol)
+    wall = time.perf_counter()
+    dyn = ForcedSystemDynamics(rhs, jvp, args, forcing_period, y0, rtol=opts.rtol, atol=atol,
+                               state_scale=state_scale, method=opts.method,
+                               shooting_rtol=opts.shooting_rtol, seed=opts.seed)
+    decision, run = assess(dyn, opts)
+    point = {"forcing_period": float(forcing_period)}
+    if decision is None:
+        return _failed(point, dyn, run, wall, run.failure)
+    final = run.orbit_x0 if decision.rule == "P" else dyn.state
+    return Verdict(decision.regime, decision.period, decision.confidence, decision.rule,
+                   decision.reasons, decision.contradictions, "not applicable", run.lyap,
+                   run.orbit if decision.rule == "P" else None, tuple(run.unstable), run.section,
+                   {}, _budget(dyn, run, wall), "ok", np.array(final, dtype=float), None, point)
+
+
+def _gear_start(model, f, T, initial_state):
+    from ..integrate.result import SimulationResult
+    from ..integrate.simulate import initial_kernel_state
+
+    if isinstance(initial_state, Verdict):
+        if initial_state.final_state is None:
+            return model.equilibrium_state(T)
+        return np.asarray(initial_state.final_state, dtype=float).copy()
+    if isinstance(initial_state, np.ndarray) and initial_state.shape == (2 * model.n,):
+        return np.asarray(initial_state, dtype=float).copy()
+    if isinstance(initial_state, SimulationResult) or initial_state is None or \
+            isinstance(initial_state, tuple):
+        return initial_kernel_state(model, f, T, initial_state)
+    raise CaseError("initial_state: expected None, (q, v), a SimulationResult, a Verdict or a "
+                    f"kernel state of {2 * model.n} entries, got {type(initial_state).__name__}")
+
+
+def classify_operating_point(case, mesh_frequency_hz: float, *, torque: float | None = None,
+                             options: VerdictOptions | None = None, initial_state=None,
+                             progress=None) -> Verdict:
+    """The verdict of the gear's attractor at one operating point (module docstring).
+
+    Parameters
+    ----------
+    case : Case, GearModel or case name
+    mesh_frequency_hz : f_m [Hz]
+    torque : sun torque [N m] (default: the case's)
+    options : VerdictOptions (budgets, tolerances, thresholds)
+    initial_state : None (static equilibrium), (q, v) [SI], a SimulationResult
+        or a Verdict (its final state: chains of a sweep or map), or a kernel state.
+    """
+    from ..integrate.simulate import as_model, simulate
+
+    model = as_model(case)
+    T = model.case.sun_torque if torque is None else float(torque)
+    f = float(mesh_frequency_hz)
+    model.par(f, T)
+    opts = options or VerdictOptions()
+    wall = time.perf_counter()
+    y0 = _gear_start(model, f, T, initial_state)
+    dyn = GearDynamics(model, f, T, y0, rtol=opts.rtol, method=opts.method,
+                       shooting_rtol=opts.shooting_rtol, seed=opts.seed)
+    point = {"case": model.case.name, "mesh_frequency_hz": f, "torque": T}
+    decision, run = assess(dyn, opts, progress)
+    if decision is None:
+        return _failed(point, dyn, run, wall, run.failure)
+    start = run.orbit_x0 if decision.rule == "P" else dyn.state
+    q, v = model.from_kernel_state(start, f)
+    rec = simulate(model, f, torque=T, initial_state=(q, v), transient_periods=0,
+                   periods=opts.record_periods, samples_per_period=opts.samples_per_period,
+                   rtol=opts.rtol, method=opts.method)
+    measures, symmetry, section = _gear_measures(model, rec, run.section, opts)
+    decision = decide(run.orbit if decision.rule == "P" else None, run.lyap, section,
+                      opts.thresholds, final=True, unstable_orbits=tuple(run.unstable)) \
+        if section is not None else decision
+    final_state = model.to_kernel_state(rec.final_q, rec.final_v, f) if rec.success else dyn.state
+    return Verdict(decision.regime, decision.period, decision.confidence, decision.rule,
+                   decision.reasons, decision.contradictions, symmetry, run.lyap,
+                   run.orbit if decision.rule == "P" else None, tuple(run.unstable), section,
+                   measures, _budget(dyn, run, wall), "ok" if rec.success else
+                   f"record failed: {rec.status}", np.asarray(final_state, dtype=float), rec,
+                   point)
+
+
+def _gear_measures(model, rec, section, opts):
+    """Imbalance, RMS, contact fractions and the spectrum's verdict from the record."""
+    from .imbalance import imbalance
+    from .spectrum import amplitude_spectrum, peak_ratio_incommensurate, spectral_peaks
+
+    if not rec.success:
+        return {}, "not applicable", section
+    f = rec.mesh_frequency_hz
+    x = rec.coordinate("sun.u")
+    spec = amplitude_spectrum(x, f * rec.samples_per_period)
+    peaks = spectral_peaks(spec.frequencies, spec.amplitudes, rel_threshold=0.01, max_peaks=12)
+    inc = bool(peak_ratio_incommensurate([p.frequency for p in peaks], f,
+                                         qmax=opts.thresholds.k_max).any_incommensurate) \
+        if peaks else False
+    measures = {"rms_sun_u": rec.rms("sun.u"), "contact": rec.contact_fractions(),
+                "peaks_hz": [float(p.frequency) for p in peaks],
+                "events_per_period": len(rec.events) / max(rec.options.periods, 1)}
+    symmetry = "not applicable"
+    imb = imbalance(rec, model)
+    if imb.status == "ok":
+        rel = float(imb.sun_imbalance)
+        measures.update({"imbalance_relative": rel, "imbalance_rms": float(imb.bearings["sun"].rms),
+                         "nominal_mesh_force": float(imb.nominal_mesh_force),
+                         "symmetry_index": float(imb.symmetry_index)})
+        if any(nm in model.dof_names for nm in ("sun.x", "sun.y")):
+            symmetry = ("symmetric" if rel < SYMMETRY_SYMMETRIC else "symmetry broken"
+                        if rel > SYMMETRY_BROKEN else "weakly broken")
+    if section is not None:
+        section = replace(section, incommensurate=inc)
+    return measures, symmetry, section
