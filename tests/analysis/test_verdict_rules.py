@@ -38,10 +38,12 @@ def test_lyapunov_categories_at_their_boundaries():
 
 
 def test_a_proven_orbit_decides_periodic_whatever_the_samples_say():
+    # the samples are those of the approach to the orbit: they do not count against the proof
     d = decide(orbit(), lyap(-0.05, 0.01), section("cloud", dimension=1.7, k=0.95))
-    assert (d.regime, d.period, d.rule) == ("periodic", 1, "P")
-    # a lower-ranked piece that disagrees is reported and lowers the confidence
-    assert any("0-1 test says chaotic" in c for c in d.contradictions)
+    assert (d.regime, d.period, d.rule, d.confidence) == ("periodic", 1, "P", 1.0)
+    # a resolved positive exponent is reported as a contradiction and lowers the confidence
+    d = decide(orbit(), lyap(0.05, 0.01), section("cloud", dimension=1.7))
+    assert d.regime == "periodic" and any("positive" in c for c in d.contradictions)
     assert d.confidence == pytest.approx(TH.contradiction_factor)
 
 

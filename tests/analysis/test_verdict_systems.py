@@ -93,7 +93,7 @@ def test_a_budget_too_small_to_resolve_the_sign_says_undetermined_and_why():
     v = classify_forced_system(duffing_rhs, duffing_jvp, np.array([0.25, 0.4]), 2 * np.pi,
                                np.array([1.0, 0.0]), options=opts)
     assert v.regime == "undetermined" and v.rule == "U"
-    assert v.reasons and ("not computed" in v.reasons[-1] or "not resolved" in v.reasons[-1])
+    assert v.reasons and ("not estimated" in v.reasons[-1] or "not resolved" in v.reasons[-1])
     assert v.budget["evidence_periods"] <= 50
 
 

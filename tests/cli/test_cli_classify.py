@@ -15,18 +15,26 @@ def run_json(argv, capsys):
     return code, json.loads(out)
 
 
-def test_classify_json_keys_and_plots(capsys, tmp_path):
+def test_classify_json_is_the_verdict_with_its_evidence_and_plots(capsys, tmp_path):
     code, rec = run_json(["classify", "masoumi2015-rotational", "--mesh-frequency", "3000",
-                          "--transient", "200", "--periods", "60", "--lyapunov-periods", "100",
-                          "--json", "--plot", str(tmp_path / "plots")], capsys)
+                          "--json", "--no-progress", "--plot", str(tmp_path / "plots")], capsys)
     assert code == 0
-    assert rec["regime"] in ("periodic", "quasiperiodic", "chaotic", "not_settled")
-    assert rec["regime"] == "periodic" and rec["period"] == 1     # no contact loss at 3000 Hz
-    assert rec["largest_lyapunov"] < 0
-    # translations are locked in the rotational model: nothing loads the sun bearing
-    assert rec["imbalance_force_rms"] == 0.0
+    assert (rec["regime"], rec["period"], rec["rule"]) == ("periodic", 1, "P")   # by proof
+    assert rec["orbit"]["stable"] and rec["orbit"]["max_multiplier"] < 1
+    # translations are locked in the rotational model: no symmetry to break, no bearing force
+    assert rec["symmetry"] == "not applicable" and rec["measures"]["imbalance_rms"] == 0.0
+    assert rec["budget"]["periods"] > 0 and rec["budget"]["shooting_attempts"] >= 1
+    assert rec["reasons"] and rec["case"] == "masoumi2015-rotational"
     for name in ("time_history", "spectrum", "phase_portrait", "poincare", "imbalance_orbit"):
         assert (tmp_path / "plots" / f"{name}.png").stat().st_size > 1000
+
+
+def test_classify_with_a_budget_too_small_says_undetermined_and_why(capsys):
+    code = main(["classify", "masoumi2015-translational", "--mesh-frequency", "4975",
+                 "--transient", "50", "--max-periods", "30", "--no-shooting", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "verdict: undetermined" in out and "because: " in out
 
 
 def test_lyapunov_json_exponents_descending(capsys):
@@ -43,6 +51,10 @@ def test_lyapunov_json_exponents_descending(capsys):
     (["lyapunov", "masoumi2015-rotational", "--mesh-frequency", "3000", "--exponents", "99"],
      "--exponents"),
     (["classify", "no-such-case", "--mesh-frequency", "3000"], "no-such-case"),
+    (["classify", "masoumi2015-rotational", "--mesh-frequency", "3000", "--max-periods", "-1"],
+     "--max-periods"),
+    (["classify", "masoumi2015-rotational", "--mesh-frequency", "3000", "--rtol", "1e-20"],
+     "--rtol"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, key):
     proc = subprocess.run([sys.executable, "-m", "gearbif.cli", *argv], capture_output=True,

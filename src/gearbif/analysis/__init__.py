@@ -55,4 +55,16 @@ from gearbif.analysis.lyapunov import (
 )
 from gearbif.analysis.imbalance import BearingForce, ImbalanceResult, imbalance
 from gearbif.analysis.scaling import ScalingVerdict, scale_response, torque_scaling_applies
-from gearbif.analysis.operating_point import OperatingPoint, classify_operating_point
+from gearbif.analysis.verdict_rules import (
+    Decision,
+    LyapunovEvidence,
+    OrbitEvidence,
+    SectionEvidence,
+    VerdictThresholds,
+)
+from gearbif.analysis.verdict import (
+    Verdict,
+    VerdictOptions,
+    classify_forced_system,
+    classify_operating_point,
+)

@@ -10,17 +10,19 @@ The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDyna
 1. **Transient** of ``transient_periods`` forcing periods from the start state.
 2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
    samples and the first increments of :math:`\\lambda_1`.
-3. **Periodic by proof.** Periods k <= k_max whose return distance
+3. **Periodic by proof.** Period 1 and the periods k <= k_max whose return distance
    :math:`\\mathrm{median}_i\\|x_{i+k} - x_i\\|` is below ``candidate_distance``
    of the state scale (smallest first, multiples of a candidate skipped) are
-   tried by Newton shooting from the current state. A converged orbit with
+   tried by Newton shooting from the current state (period 1 always, first).
+   A converged orbit with
    every Floquet multiplier inside the unit circle is accepted once the
    trajectory is seen to approach it (its distance halves over
    :math:`k\\lceil \\ln 4 / -\\ln\\max|\\mu|\\rceil` periods, at most 50). A
    converged *unstable* orbit near the trajectory (e.g. a symmetric orbit that
-   is transversally unstable) is recorded, and the trajectory is pushed off it
-   along its most unstable Floquet vector by ``push_off`` of the state scale,
-   so that it does not linger there for hundreds of periods.
+   is transversally unstable) is recorded, and the trajectory's own unstable
+   component about it (the part along the unstable Floquet vectors, which it
+   would grow from round-off anyway) is scaled up to ``push_off`` of the state
+   scale: the same departure, hundreds of periods sooner.
 4. **Blocks** of ``block_periods`` periods with the tangent vector, until the
    rules of :mod:`gearbif.analysis.verdict_rules` decide and the section
    statistics agree between consecutive blocks, or the budget of
@@ -208,7 +210,7 @@ def _section(x: np.ndarray, previous: SectionEvidence | None,
 
 
 def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> list[int]:
-    r"""Periods k whose return distance is small against the samples' spread, smallest first.
+    r"""Period 1, then the periods k whose return distance is small against the samples' spread.
 
     The return distance :math:`\mathrm{median}_i\|x_{i+k} - x_i\|` of samples
     near a period-k orbit is a small fraction of their spread (a converging or
@@ -221,12 +223,12 @@ def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -
     dist = {}
     for k in range(1, min(opts.thresholds.k_max, (n - 1) // 2) + 1):
         dist[k] = float(np.median(np.linalg.norm(states[k:] - states[:-k], axis=1)))
-    out: list[int] = []
+    out: list[int] = [1]        # period 1 always: the most common attractor, cheap to try
     for k in sorted((k for k, d in dist.items() if d <= opts.candidate_distance * spread + floor),
                     key=lambda k: (dist[k], k)):
         if not any(k % c == 0 for c in out):
             out.append(k)
-    return sorted(out)[:opts.max_candidates]
+    return out[:opts.max_candidates]
 
 
 def _minimal_period(points: np.ndarray, dyn: ForcedDynamics) -> int:
@@ -344,14 +346,33 @@ class _Run:
         return False
 
     def push_off(self, orbit, points) -> None:
+        """Amplify the trajectory's own unstable component about the orbit to ``push_off``.
+
+        The deviation of the state from the orbit point x* is split along the
+        Floquet vectors; its component along the unstable ones (|mu| > 1) is what
+        the trajectory would grow on its own (from round-off, for a symmetric
+        orbit left by a transverse instability). Scaling that component up to
+        ``push_off`` of the state scale follows the same departure direction as
+        waiting would, hundreds of periods sooner; without an unstable component
+        (or for k > 1 away from the orbit's first point) nothing is changed.
+        """
         dyn = self.dyn
-        mu = np.asarray(orbit.multipliers)
-        v = np.real(orbit.floquet_vectors[:, int(np.argmax(np.abs(mu)))])
-        if not np.any(v):
-            v = np.imag(orbit.floquet_vectors[:, int(np.argmax(np.abs(mu)))])
         j = int(np.argmin(np.linalg.norm(points - dyn.state[None, :], axis=1)))
-        base = points[j]
-        dyn.set_state(base + self.opts.push_off * dyn.scale(base) * v / np.linalg.norm(v))
+        mu = np.asarray(orbit.multipliers)
+        unstable = np.abs(mu) > 1.0 + 1e-9
+        if j != 0 or not unstable.any():
+            return
+        vec = np.asarray(orbit.floquet_vectors)
+        try:
+            coef = np.linalg.solve(vec, (dyn.state - points[0]).astype(complex))
+        except np.linalg.LinAlgError:
+            return
+        u = np.real(vec[:, unstable] @ coef[unstable])
+        size = float(np.linalg.norm(u))
+        target = self.opts.push_off * dyn.scale(points[0])
+        if not (size > 1e-300) or size >= target:
+            return
+        dyn.set_state(dyn.state + u * (target / size - 1.0))
         self.pushes += 1
         self.reset()
 

@@ -43,17 +43,20 @@ Decision table (first row that applies)
 rule  evidence                                      verdict
 ====  ============================================  ============================
 P     periodic orbit by proof (rank 1)              periodic (k)
-C     lambda_1 positive and section not *points*    chaotic
+D     drift of the samples above ``drift_max``      not_settled: still on its way
+                                                    (converging, or leaving an orbit)
 S     lambda_1 positive, section *points*           not_settled: on an orbit it is
                                                     leaving (unstable)
+C     lambda_1 positive and section not *points*    chaotic
 Q     lambda_1 zero and section *curve*             quasiperiodic
-D     drift of the samples above ``drift_max``      not_settled: still converging
 N     lambda_1 negative, section *points*           periodic (k) by the samples
                                                     (no proof: confidence <= 1/2)
 U     otherwise                                     undetermined, with the reason
 ====  ============================================  ============================
 
-Rule U covers: the sign of lambda_1 not resolved within the budget; lambda_1
+Rule D comes before the Lyapunov rules: a trajectory leaving an unstable orbit has a
+positive exponent (the orbit's) while it drifts towards an attractor that may well be
+periodic. Rule U covers: the sign of lambda_1 not resolved within the budget; lambda_1
 zero but the section a cloud (a higher torus, or chaos too weak to resolve);
 lambda_1 negative without a period <= k_max and no drift (a long period, or
 convergence slower than the budget). With ``final=False`` (more budget left)
@@ -265,7 +268,7 @@ def lyapunov_category(lyap: LyapunovEvidence | None, th: VerdictThresholds) -> s
 
 def _lyap_text(lyap: LyapunovEvidence | None) -> str:
     if lyap is None:
-        return "lambda_1 not computed"
+        return "lambda_1 not estimated (too few periods within the budget)"
     return (f"lambda_1 = {lyap.exponent:.4g} +- {lyap.error:.2g} 1/s "
             f"(lambda_1 T = {lyap.per_period:.4g} +- {lyap.error_per_period:.2g}) "
             f"over {lyap.periods} periods")
@@ -305,6 +308,10 @@ def decide(orbit: OrbitEvidence | None, lyap: LyapunovEvidence | None,
                           ", symmetric" if o.symmetric else ", not symmetric") + ") was found "
                        "near the trajectory")
     lt = _lyap_text(lyap)
+    if section is not None and section.drift > th.drift_max:
+        reasons.append(f"the samples still drift (half-to-half drift {section.drift:.3g} > "
+                       f"{th.drift_max:g}); {lt}")
+        return Decision("not_settled", None, 0.0, "D", tuple(reasons), pending=not final)
     if cat == "positive" and geom == "points":
         reasons.append(f"{lt} is positive but the samples repeat with period {section.period}: "
                        "the trajectory is on an unstable orbit it is leaving")
@@ -327,10 +334,6 @@ def decide(orbit: OrbitEvidence | None, lyap: LyapunovEvidence | None,
         return _with_contradictions(
             Decision("quasiperiodic", None, _margin_confidence(z, th.n_sigma), "Q",
                      tuple(reasons)), cat, section, th, lyap)
-    if section is not None and section.drift > th.drift_max:
-        reasons.append(f"the samples still drift (half-to-half drift {section.drift:.3g} > "
-                       f"{th.drift_max:g}); {lt}")
-        return Decision("not_settled", None, 0.0, "D", tuple(reasons), pending=not final)
     if cat == "negative" and geom == "points":
         reasons.append(f"{lt}: negative, and the samples repeat with period {section.period}; "
                        "shooting gave no proof")
@@ -362,7 +365,8 @@ def _with_contradictions(dec: Decision, cat: str, section: SectionEvidence | Non
     r = dec.regime
     if dec.rule == "P" and cat == "positive":
         out.append(f"{_lyap_text(lyap)} is positive (the orbit is attracting by its multipliers)")
-    if section is not None:
+    if section is not None and dec.rule != "P":
+        # (a proof stands on the orbit, not on samples of the approach to it)
         g = section.geometry
         if r == "chaotic" and g == "curve":
             out.append("the section is a closed curve (as of a torus)")

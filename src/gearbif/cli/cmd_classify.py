@@ -7,28 +7,55 @@ import math
 import os
 import sys
 
-from gearbif.cli.cmd_simulate import (add_integration_options, check_coordinate_option,
-                                      options_from, positive_frequency)
+from gearbif.cli.cmd_simulate import check_coordinate_option, positive_frequency
 from gearbif.integrate.result import FailedRunError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
-MIN_CLASSIFY_PERIODS = 3
-"""The classifier needs at least three stroboscopic samples (one per recorded mesh period)."""
 
 
 def register(subparsers) -> None:
+    from gearbif.analysis.verdict import VerdictOptions
+
+    d = VerdictOptions()
     p = subparsers.add_parser(
-        "classify", help="classify the regime of one operating point",
-        description="Simulate to the steady state, compute the largest Lyapunov exponent, the "
-                    "stroboscopic section, the spectrum, the 0-1 test and the sun bearing "
-                    "imbalance, and classify the regime: periodic (with its period), "
-                    "quasiperiodic, chaotic or not_settled.")
+        "classify", help="the regime verdict of one operating point",
+        description="The verdict pipeline: a transient from the static equilibrium, Newton "
+                    "shooting for periodic orbits (a converged orbit with every Floquet "
+                    "multiplier inside the unit circle is the proof of a periodic regime), "
+                    "then blocks of evidence (largest Lyapunov exponent with its error, "
+                    "stroboscopic section, 0-1 test) until the sign of the exponent is resolved "
+                    "or the budget ends; then the spectrum and the sun bearing imbalance. The "
+                    "verdict is periodic (period k), quasiperiodic, chaotic, not_settled or "
+                    "undetermined (with the reason), with the symmetry beside it.")
     p.add_argument("case", metavar="CASE", help=_CASE_HELP)
-    p.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ")
-    add_integration_options(p, transient=950, periods=100)
-    p.add_argument("--lyapunov-periods", type=int, default=200, metavar="N",
-                   help="mesh periods averaged for the largest exponent (default 200; 0: skip)")
-    p.add_argument("--json", action="store_true", help="print the record as JSON")
+    p.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
+                   help="mesh frequency f_m [Hz]")
+    p.add_argument("--torque", type=float, metavar="NM",
+                   help="sun torque [N m] (default: the case's)")
+    p.add_argument("--transient", type=int, default=d.transient_periods, metavar="N",
+                   help=f"mesh periods integrated first, from the static equilibrium "
+                        f"(default {d.transient_periods})")
+    p.add_argument("--max-periods", type=int, default=d.max_periods, metavar="N",
+                   help=f"budget of mesh periods for the evidence after the transient "
+                        f"(default {d.max_periods}); when it ends unresolved the verdict is "
+                        f"'undetermined' with the reason")
+    p.add_argument("--record-periods", type=int, default=d.record_periods, metavar="N",
+                   help=f"mesh periods recorded at the end for the spectrum, the imbalance and "
+                        f"the figures (default {d.record_periods})")
+    p.add_argument("--samples-per-period", type=int, default=d.samples_per_period, metavar="N",
+                   help=f"samples per mesh period of the record (default {d.samples_per_period})")
+    p.add_argument("--rtol", type=float, default=d.rtol, metavar="X",
+                   help=f"relative tolerance of the integration (default {d.rtol:g})")
+    p.add_argument("--method", default=d.method, choices=("dop853", "dp5"),
+                   help=f"integrator (default {d.method})")
+    p.add_argument("--no-shooting", action="store_true",
+                   help="do not look for periodic orbits by shooting (evidence from the "
+                        "trajectory only)")
+    p.add_argument("--coordinate", default="sun.u", metavar="NAME",
+                   help="coordinate of the figures (default sun.u = sun rotation x base "
+                        "radius [m])")
+    p.add_argument("--json", action="store_true", help="print the verdict as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--plot", metavar="DIR",
                    help="folder for time history, spectrum, phase portrait, Poincare section "
                         "and bearing force orbit PNGs")
@@ -58,57 +85,112 @@ def _check_count(flag, value, least):
         raise CaseError(f"{flag}: must be an integer >= {least}, got {value}")
 
 
+def verdict_options_from(args: argparse.Namespace):
+    """VerdictOptions from the classify options, errors naming the option."""
+    from gearbif.analysis.verdict import VerdictOptions
+    from gearbif.model.case import CaseError
+    from gearbif.model.limits import check_rtol
+
+    for flag, value, least in (("--transient", args.transient, 0),
+                               ("--max-periods", args.max_periods, 0),
+                               ("--record-periods", args.record_periods, 1),
+                               ("--samples-per-period", args.samples_per_period, 4)):
+        _check_count(flag, value, least)
+    check_rtol(args.rtol, "--rtol")
+    if args.torque is not None and not math.isfinite(args.torque):
+        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    return VerdictOptions(transient_periods=args.transient, max_periods=args.max_periods,
+                          record_periods=args.record_periods,
+                          samples_per_period=args.samples_per_period, rtol=args.rtol,
+                          method=args.method, shooting=not args.no_shooting)
+
+
+def _progress(enabled: bool, total: int):
+    """A tqdm bar over the evidence budget (stderr), or None."""
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="period", desc="verdict", file=sys.stderr, leave=False)
+
+    def update(used, budget, text):
+        bar.set_postfix_str(text)
+        bar.update(max(int(used) - bar.n, 0))
+    return bar, update
+
+
+def format_verdict(v) -> str:
+    """The text report of a verdict (``gearbif classify`` without --json)."""
+    p = v.point
+    lines = [f"case {p.get('case')}: f_m = {p.get('mesh_frequency_hz'):g} Hz, "
+             f"T = {p.get('torque'):g} N m",
+             f"verdict: {v.label} (confidence {v.confidence:.2f}, rule {v.rule})"]
+    lines += [f"  because: {r}" for r in v.reasons]
+    lines += [f"  but: {c}" for c in v.contradictions]
+    lam = v.lyapunov
+    if lam is not None:
+        lines.append(f"largest Lyapunov exponent: {lam.exponent:.4g} +- {lam.error:.2g} 1/s "
+                     f"({lam.per_period:.3g} per mesh period) over {lam.periods} periods")
+    if v.orbit is not None:
+        lines.append(f"periodic orbit: period {v.orbit.period}, max |mu| = "
+                     f"{v.orbit.max_multiplier:.6f}")
+    m = v.measures
+    if m.get("imbalance_relative") is not None and v.symmetry != "not applicable":
+        lines.append(f"sun bearing imbalance: {m['imbalance_rms']:.4g} N RMS "
+                     f"({m['imbalance_relative']:.3g} of the nominal mesh force "
+                     f"{m['nominal_mesh_force']:.4g} N), symmetry index {m['symmetry_index']:.2e}")
+    b = v.budget
+    lines.append(f"cost: {b['periods']} mesh periods integrated ({b['tangent_periods']} with "
+                 f"the tangent vector), {b['shooting_attempts']} shooting attempt(s), "
+                 f"{b['wall_seconds']:.1f} s")
+    return "\n".join(lines) + "\n"
+
+
 def run_classify(args: argparse.Namespace) -> int:
-    from gearbif.analysis.operating_point import classify_operating_point
+    from gearbif.analysis.verdict import classify_operating_point
     from gearbif.cli.outputs import check_output_folder
     from gearbif.io.results import dumps_json
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
-    _check_count("--lyapunov-periods", args.lyapunov_periods, 0)
-    _check_count("--periods", args.periods, MIN_CLASSIFY_PERIODS)
-    opts = options_from(args)
+    opts = verdict_options_from(args)
     check_output_folder("--plot", args.plot)
     model = build_model(load_case(args.case))
     check_coordinate_option(model, args.coordinate)
-    point = classify_operating_point(model, f, torque=args.torque, options=opts,
-                                     lyapunov_periods=args.lyapunov_periods)
-    rec = point.to_dict()
-    if args.plot and point.simulation.success:
-        rec["plots"] = save_classify_plots(point, args.plot, args.coordinate)
+    bar, update = _progress(not args.no_progress and sys.stderr.isatty(), opts.max_periods)
+    try:
+        verdict = classify_operating_point(model, f, torque=args.torque, options=opts,
+                                           progress=update)
+    finally:
+        if bar is not None:
+            bar.close()
+    rec = verdict.to_dict()
+    if args.plot and verdict.record is not None and verdict.record.success:
+        rec["plots"] = save_classify_plots(model, verdict.record, args.plot, args.coordinate)
     if args.json:
         sys.stdout.write(dumps_json(rec))
     else:
-        lam = rec["largest_lyapunov"]
-        lines = [f"case {rec['case']}: f_m = {f:g} Hz, T = {rec['torque']:g} N m",
-                 f"regime: {rec['regime']}" + (f" (period {rec['period']})" if rec["period"] else "")
-                 + f", confidence {rec['confidence']:.2f}",
-                 "largest Lyapunov exponent: " + ("n/a" if lam is None else
-                 f"{lam:.4g} 1/s ({rec['largest_lyapunov_per_period']:.3g} per mesh period)"),
-                 "sun bearing imbalance RMS: " + ("n/a" if rec["imbalance_force_rms"] is None else
-                 f"{rec['imbalance_force_rms']:.4g} N ({rec['imbalance_force_rms_relative']:.2%} "
-                 f"of the nominal mesh force), symmetry index {rec['symmetry_index']:.2e}")]
-        lines += [f"  rule: {r}" for r in rec["rules"]]
-        sys.stdout.write("\n".join(lines) + "\n")
-    if point.status != "ok":
-        raise FailedRunError(f"classify: {point.status}"
+        sys.stdout.write(format_verdict(verdict))
+    if verdict.status != "ok":
+        raise FailedRunError(f"classify: {verdict.status}"
                              + (f"; not written: {args.plot}" if args.plot and "plots" not in rec else ""))
     return 0
 
 
-def save_classify_plots(point, folder: str, coordinate: str) -> list[str]:
+def save_classify_plots(model, sim, folder: str, coordinate: str) -> list[str]:
     from gearbif import plotting
+    from gearbif.analysis.imbalance import imbalance
     from gearbif.plotting.imbalance import plot_bearing_orbit
 
     os.makedirs(folder, exist_ok=True)
-    sim = point.simulation
     figs = {"time_history": plotting.plot_time_history(sim, coordinate),
             "spectrum": plotting.plot_spectrum(sim, coordinate),
             "phase_portrait": plotting.plot_phase_portrait(sim, coordinate),
             "poincare": plotting.plot_poincare(sim, coordinate)}
-    if point.imbalance is not None and point.imbalance.status == "ok":
-        figs["imbalance_orbit"] = plot_bearing_orbit(point.imbalance, "sun")
+    imb = imbalance(sim, model)
+    if imb.status == "ok":
+        figs["imbalance_orbit"] = plot_bearing_orbit(imb, "sun")
     out = []
     for name, fig in figs.items():
         path = os.path.join(folder, f"{name}.png")
