@@ -18,14 +18,10 @@ import argparse
 import json
 import sys
 
-import numpy as np
-
 from gearbif._version import __version__
 from gearbif.cli.outputs import check_output_file
-from gearbif.model.assembly import linear_model
 from gearbif.model.case import CaseError
 from gearbif.model.casefile import load_case
-from gearbif.model.modal import modal_analysis
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
 
@@ -48,6 +44,11 @@ def register(subparsers) -> None:
 
 def compute_modes(case):
     """ModalResult of a case; a failing or non-finite eigen-solution is a CaseError."""
+    import numpy as np
+
+    from gearbif.model.assembly import linear_model
+    from gearbif.model.modal import modal_analysis
+
     lin = linear_model(case)
     try:
         modal = modal_analysis(lin)

@@ -1,11 +1,25 @@
-"""Planetary gear model: cases, case files, assembly, modes, static equilibrium."""
+"""Planetary gear model: cases, case files, assembly, modes, static equilibrium.
 
-from .case import Body, Case, CaseError, Damping, Mesh
-from .casefile import builtin_case_names, dumps_case, load_case, loads_case
-from .gear_model import GearModel, StaticEquilibrium, build_model, static_equilibrium
-from .modal import ModalResult, ModeGroup, modal_analysis
-from .phasing import mesh_phases
+The exports are imported on first use (:mod:`gearbif._lazy`): reading a case
+file does not load scipy or the numba kernels, building a model does.
+"""
 
-__all__ = ["Body", "Case", "CaseError", "Damping", "Mesh", "load_case", "loads_case", "dumps_case",
-           "builtin_case_names", "GearModel", "StaticEquilibrium", "build_model",
-           "static_equilibrium", "ModalResult", "ModeGroup", "modal_analysis", "mesh_phases"]
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    **{name: ".case" for name in ("Body", "Case", "CaseError", "CaseWarning", "Damping",
+                                  "Mesh")},
+    **{name: ".casefile" for name in ("builtin_case_names", "dumps_case", "load_case",
+                                      "loads_case")},
+    **{name: ".gear_model" for name in ("GearModel", "StaticEquilibrium", "build_model",
+                                        "static_equilibrium")},
+    **{name: ".modal" for name in ("ModalResult", "ModeGroup", "modal_analysis")},
+    "mesh_phases": ".phasing",
+}
+
+lazy_exports(__name__, _EXPORTS)
+
+__all__ = ["Body", "Case", "CaseError", "CaseWarning", "Damping", "Mesh", "load_case",
+           "loads_case", "dumps_case", "builtin_case_names", "GearModel", "StaticEquilibrium",
+           "build_model", "static_equilibrium", "ModalResult", "ModeGroup", "modal_analysis",
+           "mesh_phases"]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels.gear import GearArrays
+from ..kernels.arrays import GearArrays
 from .case import AXES, Case, CaseError
 
 SWITCHING = "contact"

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kernels.gear import GearArrays
+from ..kernels.arrays import GearArrays
 from . import limits
 from .assembly import LinearModel, kernel_arrays, linear_model, torque_direction
 from .case import Case, CaseError

@@ -1,0 +1,34 @@
+"""The flat arrays of an assembled gear model, as the numba kernels take them.
+
+A plain named tuple of numpy arrays, defined apart from the kernels (no numba
+here) so that assembling and checking a model (``gearbif case check``) does not
+load numba.
+"""
+
+from collections import namedtuple
+
+GearArrays = namedtuple(
+    "GearArrays",
+    [
+        "minv",      # (n,) inverse masses [1/kg]
+        "kb",        # (n, n) bearing stiffness [N/m] (dense, for reference)
+        "kb_ptr",    # (n+1,) int64 CSR row pointers of kb (bearings are sparse)
+        "kb_col",    # (nnz,) int64 CSR columns
+        "kb_val",    # (nnz,) CSR values [N/m]
+        "c",         # (n, n) always-on damping [N s/m]
+        "f0",        # (n,) f(T_ref) - K_b q_ref [N]
+        "ft",        # (n,) df/dT [1/m]
+        "t_ref",     # (1,) reference torque [N m]
+        "idx",       # (nm, 6) int64 coordinate indices
+        "w",         # (nm, 6) dDelta/dq
+        "dref",      # (nm,) Delta at q_ref [m]
+        "b",         # (nm,) half backlash [m]
+        "kbar",      # (nm,) mean stiffness [N/m]
+        "kc",        # (nm, H) phase-rotated cos coefficients [N/m]
+        "ks",        # (nm, H) phase-rotated sin coefficients [N/m]
+        "ebar",      # (nm,) mean transmission error [m]
+        "ec",        # (nm, He) phase-rotated TE cos coefficients [m]
+        "es",        # (nm, He) phase-rotated TE sin coefficients [m]
+        "cswitch",   # (nm,) mesh dampers acting only in contact [N s/m]
+    ],
+)
