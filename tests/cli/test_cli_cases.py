@@ -84,6 +84,45 @@ def test_case_show_subprocess_and_file(tmp_path):
     assert loads_case(again.stdout) == load_case("masoumi2015-rotational")
 
 
+@pytest.mark.parametrize("name", BUILTINS)
+def test_case_show_writes_the_unit_of_every_key_as_a_comment(capsys, name):
+    from gearbif.model import case_schema
+
+    status, out, _ = run_main(capsys, "case", "show", name)
+    assert status == 0
+    table, in_string = "", False
+    for line in out.splitlines():
+        if line.count('"""') % 2:
+            in_string = not in_string
+            continue
+        if in_string:
+            continue
+        if line.startswith("["):
+            table = line.strip("[]")
+        elif " = " in line and not line.startswith((" ", "#")):
+            key = case_schema.table(table).key(line.split(" = ")[0])
+            if key.unit:
+                assert line.rstrip().endswith(f"# {key.unit_comment()}") or \
+                    f"# {key.unit_comment()} (" in line, line
+    assert "mass = 1.64                     # kg\n" in out
+    assert "bearing_stiffness = 2.19e9      # N/m\n" in out
+
+
+def test_a_case_that_breaks_the_mesh_geometry_is_checked_with_one_warning_line(capsys, tmp_path):
+    path = bad_case_file(tmp_path, lambda d: d["bodies"]["carrier"].update(radius=0.0895))
+    status, out, err = run_main(capsys, "case", "check", str(path))
+    assert status == 0 and "ok" in out
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gearbif: warning: CaseWarning: mesh geometry:")
+    assert "r_c cos(alpha_s)" in lines[0] and "bodies.carrier.radius" in lines[0]
+
+
+def test_case_reference_prints_the_committed_reference(capsys):
+    status, out, _ = run_main(capsys, "case", "reference")
+    assert status == 0
+    assert out == (SRC.parent / "docs" / "CASE_FILE.md").read_text(encoding="utf-8")
+
+
 def test_case_check(capsys):
     status, out, _ = run_main(capsys, "case", "check", "masoumi2015-rotational")
     assert status == 0

@@ -108,9 +108,10 @@ RANGE_CASES = [
     ("meshes.sun_planet.error_mean", -1e300,
      "meshes.sun_planet.error_mean: out of range, got -1e+300 m (allowed -0.01 to 0.01 m)"),
     ("load.sun_torque", 1e300,
-     "load.sun_torque: out of range, got 1e+300 N m (allowed -1e+09 to 1e+09 N m)"),
-    ("load.sun_torque", -1e300,
-     "load.sun_torque: out of range, got -1e+300 N m (allowed -1e+09 to 1e+09 N m)"),
+     "load.sun_torque: out of range, got 1e+300 N m (allowed 0 to 1e+09 N m)"),
+    ("load.sun_torque", -1130.0,
+     "load.sun_torque: must be a finite number >= 0 (reverse drive is not supported: the "
+     "static equilibrium and the mesh-force measures assume loaded drive flanks), got -1130.0"),
     ("gearbox.planet_angles_deg", [0.0, 120.0, 1e300],
      "gearbox.planet_angles_deg[2]: out of range, got 1e+300 deg (allowed -720 to 720 deg)"),
     ("gearbox.sun_teeth", 10**12,
@@ -298,7 +299,10 @@ def test_descriptions_may_hold_line_ends_and_tabs_but_no_other_control_character
     (lambda c: c.with_(sun_planet=dataclasses.replace(c.sun_planet, mean_stiffness=1e300)),
      "meshes.sun_planet.mean_stiffness: out of range, got 1e+300 N/m (allowed 1000 to 1e+14 N/m)"),
     (lambda c: c.with_(sun_torque=1e300),
-     "load.sun_torque: out of range, got 1e+300 N m (allowed -1e+09 to 1e+09 N m)"),
+     "load.sun_torque: out of range, got 1e+300 N m (allowed 0 to 1e+09 N m)"),
+    (lambda c: c.with_(sun_torque=-500.0),
+     "load.sun_torque: must be a finite number >= 0 (reverse drive is not supported: the "
+     "static equilibrium and the mesh-force measures assume loaded drive flanks), got -500.0"),
     (lambda c: c.with_(sun_planet=dataclasses.replace(c.sun_planet, cos=(-7e8,), sin=(0.0,))),
      "meshes.sun_planet: the mesh stiffness must stay positive over the mesh cycle, got a "
      "minimum of -8.03e+07 N/m at tau = 0.0000 (mean 6.197e+08 N/m; lower the harmonics)"),
@@ -361,7 +365,7 @@ def test_mesh_frequency_outside_the_computable_window_is_refused():
         assert refusal(model.par, f).startswith(
             f"mesh_frequency_hz: too high for this model, got {f:.4g} Hz " + window)
     assert refusal(model.par, 1800.0, 1e300) == (
-        "torque: out of range, got 1e+300 N m (allowed -1e+09 to 1e+09 N m)")
+        "torque: out of range, got 1e+300 N m (allowed 0 to 1e+09 N m)")
 
 
 def test_initial_states_beyond_the_model_are_refused():

@@ -313,7 +313,7 @@ ERRORS = [
     (_set("damping.kind", "rayleigh"), "damping.kind: 'rayleigh' needs damping.rayleigh"),
     (_set("damping.mesh_damping", "sometimes"),
      "damping.mesh_damping: must be one of 'always', 'contact', got 'sometimes' (a string)"),
-    (_set("load.sun_torque", math.inf), "load.sun_torque: must be a finite number, got inf"),
+    (_set("load.sun_torque", math.inf), "load.sun_torque: must be a finite number >= 0, got inf"),
     (_set("name", ""), "name: must be a non-empty single-line string"),
 ]
 
@@ -482,6 +482,7 @@ def cases(draw):
         ring_teeth=draw(teeth))
 
 
+@pytest.mark.filterwarnings("ignore::gearbif.model.case.CaseWarning")   # random geometry
 @settings(max_examples=200, suppress_health_check=[HealthCheck.too_slow])
 @given(case=cases())
 def test_round_trip_of_generated_cases(case):
@@ -489,3 +490,54 @@ def test_round_trip_of_generated_cases(case):
     assert loads_case(text) == case
     assert validate_case(case) == case
     assert case_from_dict(copy.deepcopy(case_to_dict(case))) == case
+
+
+# --------------------------------------------------------------------------- geometry warning
+@pytest.mark.parametrize("name", builtin_case_names())
+def test_builtin_cases_fit_their_radii_to_their_pressure_angles(name):
+    """r_c cos a_s = r_bs + r_bp and r_c cos a_r = r_br - r_bp to 3e-5: no warning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        case = load_case(name)
+    r_c, r_s, r_p, r_r = case.carrier.radius, case.sun.radius, case.planet.radius, case.ring.radius
+    for alpha, rhs in ((case.sun_planet.pressure_angle_deg, r_s + r_p),
+                       (case.ring_planet.pressure_angle_deg, r_r - r_p)):
+        lhs = r_c * math.cos(math.radians(alpha))
+        assert abs(lhs - rhs) / lhs < 3e-5      # the paper's 5-digit data; tolerance is 1e-3
+
+
+@pytest.mark.parametrize("key, value, relation", [
+    ("bodies.carrier.radius", 0.0895, "r_c cos(alpha_s)"),          # 0.7 % longer
+    ("meshes.ring_planet.pressure_angle_deg", 20.5, "r_c cos(alpha_r)"),
+    ("bodies.ring.base_radius", 0.1293, "r_br - r_bp"),             # 0.28 % on that side
+])
+def test_radii_that_do_not_fit_the_pressure_angles_give_one_warning(key, value, relation):
+    from gearbif.model.case import CaseWarning
+
+    data = base_dict()
+    table, name = key.rsplit(".", 1)
+    _at(data, table)[name] = value
+    with pytest.warns(CaseWarning) as caught:
+        case = loads_case(tomli_w.dumps(data))
+    assert case is not None and len(caught) >= 1
+    text = str(caught[0].message)
+    assert "\n" not in text and relation in text and key in text and "> 0.001" in text
+
+
+def test_a_mismatch_within_the_tolerance_is_not_warned():
+    """0.05 % on the carrier radius (rounding of printed data) is accepted silently."""
+    import warnings
+
+    data = base_dict()
+    data["bodies"]["carrier"]["radius"] = 0.0889 * 1.0005
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        loads_case(tomli_w.dumps(data))
+
+
+def _at(data: dict, path: str) -> dict:
+    for part in path.split("."):
+        data = data[part]
+    return data

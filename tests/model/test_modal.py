@@ -39,7 +39,8 @@ ERRATA9 = (1860.0, 2760.0, 2760.0, 4393.0)                  # Hz, ERRATA item 9 
 
 def user_case_toml(planets: int, ring_kt: float = 5e8, carrier_kt: float = 3e8,
                    angles: list[float] | None = None) -> str:
-    """A hand-written case (not the paper's numbers), N planets equally spaced by default."""
+    """A hand-written case (not the paper's numbers), N planets equally spaced by default; its
+    radii fit the pressure angles (r_c cos a_s = r_bs + r_bp, r_c cos a_r = r_br - r_bp)."""
     angle_line = f"planet_angles_deg = {angles!r}" if angles is not None else ""
     return f"""
 name = "lin-parker-n{planets}"
@@ -50,13 +51,13 @@ planets = {planets}
 [bodies.sun]
 mass = 2.1
 inertia_over_r2 = 1.3
-base_radius = 0.041
+base_radius = 0.0404
 bearing_stiffness = 1.1e9
 torsional_stiffness = 0.0
 [bodies.ring]
 mass = 5.5
 inertia_over_r2 = 4.2
-base_radius = 0.155
+base_radius = 0.1454
 bearing_stiffness = 3.0e9
 torsional_stiffness = {ring_kt!r}
 [bodies.planet]

@@ -126,3 +126,64 @@ def test_bad_input():
         equally_spaced_in_phase_possible(27, 99, 0)
     with pytest.raises(CaseError, match="gearbox.sun_teeth: needed for mesh phasing"):
         case_mesh_phases(load_case("masoumi2015-translational").with_(sun_teeth=None))
+
+
+# --------------------------------------------------------------------------- phase = "from_teeth"
+def _case_text(zs: int, zr: int, angles, ring_phase: str = '"from_teeth"') -> str:
+    """The translational built-in with other tooth counts/angles and phases from the teeth."""
+    import tomllib
+
+    import tomli_w
+
+    from gearbif.model.casefile import builtin_case_path
+
+    data = tomllib.loads(builtin_case_path("masoumi2015-translational").read_text())
+    data["gearbox"].update(sun_teeth=zs, ring_teeth=zr, planets=len(angles),
+                           planet_angles_deg=list(angles))
+    data["meshes"]["sun_planet"]["phase"] = "from_teeth"
+    del data["meshes"]["ring_planet"]["phase"]
+    text = tomli_w.dumps(data)
+    return text.replace("[meshes.ring_planet]\n", f"[meshes.ring_planet]\nphase = {ring_phase}\n")
+
+
+@pytest.mark.parametrize("zs, zr, angles", [
+    (17, 51, [0.0, 90.0, 180.0, 270.0]),          # sequentially phased
+    (28, 98, [0.0, 120.0, 240.0]),                # (Zs + Zr) / 3 = 42, Zs / 3 not an integer
+    (23, 61, [0.0, 87.0, 181.5, 266.0, 300.0]),   # unequal spacing
+])
+def test_phase_from_teeth_in_a_case_file_is_the_python_computation(zs, zr, angles):
+    from gearbif.model.casefile import loads_case
+
+    case = loads_case(_case_text(zs, zr, angles))
+    expected = with_mesh_phases(case)       # the Python computation on the same case
+    assert case.sun_planet.phase == expected.sun_planet.phase
+    assert case.ring_planet.phase == expected.ring_planet.phase
+    gamma_s, gamma_r = mesh_phases(zs, zr, np.radians(angles))
+    assert case.sun_planet.phase == tuple(gamma_s) and case.ring_planet.phase == tuple(gamma_r)
+    assert len(set(case.sun_planet.phase)) > 1     # not trivially in phase
+
+
+def test_phase_from_teeth_round_trips_through_case_show(tmp_path, capsys):
+    from gearbif.cli.main import main
+    from gearbif.model.casefile import loads_case
+
+    path = tmp_path / "phased.toml"
+    path.write_text(_case_text(17, 51, [0.0, 90.0, 180.0, 270.0]))
+    case = loads_case(path.read_text())
+    assert main(["case", "show", str(path)]) == 0
+    shown = capsys.readouterr().out
+    assert loads_case(shown) == case
+    assert shown.count('(= "from_teeth")') == 2      # the written values say where they come from
+
+
+def test_phase_from_teeth_needs_the_tooth_counts_and_the_word():
+    from gearbif.model.casefile import loads_case
+
+    text = _case_text(17, 51, [0.0, 90.0, 180.0, 270.0]).replace("ring_teeth = 51\n", "")
+    with pytest.raises(CaseError, match=r'meshes\.sun_planet\.phase: "from_teeth" needs '
+                                        r'gearbox\.ring_teeth'):
+        loads_case(text)
+    text = _case_text(17, 51, [0.0, 90.0, 180.0, 270.0], ring_phase='"from_tooth"')
+    with pytest.raises(CaseError, match=r"meshes\.ring_planet\.phase: must be an array or "
+                                        r"'from_teeth', got 'from_tooth'"):
+        loads_case(text)

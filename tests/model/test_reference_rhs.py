@@ -12,6 +12,7 @@ side D <= -b, with a margin), then checked with ``gear_mode_from_state``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -20,7 +21,7 @@ from scipy.optimize import linprog
 
 from gearbif.kernels import gear as gk
 from gearbif.model import reference as R
-from gearbif.model.case import Body, Case, Damping, Mesh
+from gearbif.model.case import Body, Case, CaseWarning, Damping, Mesh
 from gearbif.model.casefile import load_case, validate_case
 from gearbif.model.gear_model import build_model
 
@@ -28,6 +29,10 @@ RHS_RTOL = 1e-12
 JAC_RTOL = 1e-12
 FD_RTOL = 1e-6
 MARGIN = 0.2           # contact-state margin, fraction of the half backlash
+
+# the random user cases do not fit their radii to their pressure angles (on purpose: the
+# reference must agree for any geometry), which the case reader warns about
+pytestmark = pytest.mark.filterwarnings("ignore::gearbif.model.case.CaseWarning")
 
 
 # --------------------------------------------------------------------------- cases
@@ -64,7 +69,9 @@ def random_user_case(linear_ring: bool = False) -> Case:
         planet_angles_deg=(0.0, 83.0, 187.5, 268.0),
         locked=("ring.theta",),
     )
-    return validate_case(case)
+    with warnings.catch_warnings():   # built at collection too, outside pytestmark's filter
+        warnings.simplefilter("ignore", CaseWarning)
+        return validate_case(case)
 
 
 def _cases():

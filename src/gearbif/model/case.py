@@ -29,6 +29,15 @@ class CaseError(ValueError):
     """A case (file or object) is invalid; the message names the field."""
 
 
+class CaseWarning(UserWarning):
+    """A case is valid but probably not what was meant (the message names the fields)."""
+
+
+def equally_spaced_angles_deg(planets: int) -> tuple[float, ...]:
+    """Planet angles psi_n = 360 (n - 1) / N [deg], n = 1..N (the default arrangement)."""
+    return tuple(360.0 * n / planets for n in range(planets))
+
+
 @dataclass(frozen=True)
 class Body:
     """A rigid gear body with its bearing to ground (planets: to the carrier).
@@ -176,7 +185,7 @@ class Case:
         """Planet position angles psi_n [deg] (default: equally spaced from 0)."""
         if self.planet_angles_deg is not None:
             return tuple(self.planet_angles_deg)
-        return tuple(360.0 * n / self.planets for n in range(self.planets))
+        return equally_spaced_angles_deg(self.planets)
 
     def with_(self, **changes) -> "Case":
         """A copy with some fields replaced (``dataclasses.replace``)."""

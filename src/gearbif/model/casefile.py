@@ -1,250 +1,127 @@
-"""TOML case files: strict reading, validation and exact writing of a :class:`Case`.
+"""TOML case files: strict reading and validation of a :class:`Case`.
 
 A case file is the public, hand-written description of a planetary gear case in
-SI units. Every problem found while reading one raises
-:class:`gearbif.model.case.CaseError` with a single line that names the key path
-and the problem, e.g. ``bodies.sun.mass: must be a positive finite number, got
--1.0``; read from a file, the line starts with the file name.
-
-Format
-------
-::
+SI units. Its tables and keys (type, unit, default, allowed range, meaning) are
+declared once in :mod:`gearbif.model.case_schema`; the reference
+``docs/CASE_FILE.md`` is generated from that declaration
+(``gearbif case reference``), and this reader accepts exactly those keys. A
+short example::
 
     name = "example"
-    description = "first line is the summary"        # optional
     [gearbox]
     planets = 3
-    planet_angles_deg = [0, 120, 240]   # optional, one per planet (default equally spaced)
-    sun_teeth = 27                      # optional integers: sun_teeth, planet_teeth, ring_teeth
+    sun_teeth = 27
+    ring_teeth = 99
     [bodies.sun]                        # likewise ring, carrier; `planet` holds for every planet
     mass = 1.64                         # kg
     inertia_over_r2 = 1.56              # kg, I / r^2 with r the base radius (carrier: radius)
     base_radius = 0.0352                # m; the carrier has `radius` (centre distance) instead
-    bearing_stiffness = 2.19e9          # N/m, x and y (planets: to the carrier), default 0
-    torsional_stiffness = 0.0           # N m/rad, default 0 (planets: must be 0 or absent)
-    bearing_damping = 0.0               # N s/m, optional
-    torsional_damping = 0.0             # N m s/rad, optional (planets: must be 0 or absent)
+    bearing_stiffness = 2.19e9          # N/m
     [meshes.sun_planet]                 # likewise ring_planet
     pressure_angle_deg = 24.6
-    mean_stiffness = 6.197e8            # N/m, > 0
+    mean_stiffness = 6.197e8            # N/m
     cos = [-12.632e7, -0.634e7]         # N/m, harmonics 1..H (same length as sin)
     sin = [8.462e7, 2.634e7]
-    half_backlash = 0.3e-3              # m, default 0
-    phase = [0.0, 0.0, 0.0]             # optional, fractions of a mesh period in [0, 1)
-    damping = 0.0                       # N s/m, optional explicit mesh damper
-    error_mean = 0.0                    # m, optional static transmission error and its
-    error_cos = []                      #    harmonics (error_cos, error_sin: same length)
-    error_sin = []
-    [meshes.sun_planet.stiffness_table] # optional load-dependent stiffness; when given,
-    torque = [300.0, 700.0, 1130.0]     #   mean_stiffness/cos/sin must be absent. N m, ascending
-    mean = [5.9e8, 6.1e8, 6.2e8]        # N/m, one per torque
-    cos = [[-1.2e8], [-1.25e8], [-1.26e8]]   # N/m, one row of H harmonics per torque
-    sin = [[8.0e7], [8.3e7], [8.46e7]]       #   (optional; same shape as cos)
-    extrapolate = false                 # optional: allow torques outside [300, 1130]
-    [damping]                           # optional; no modal_ratios/rayleigh => no damping
-    modal_ratios = [0.027, 0.011]       # or: rayleigh = { alpha = 1.0, beta = 1e-6 }
-    mesh_damping = "always"             # or "contact"; optional `kind` = none|modal|rayleigh
+    half_backlash = 0.3e-3              # m
+    phase = "from_teeth"                # or one fraction of a mesh period per planet
+    [damping]
+    modal_ratios = [0.027, 0.011]
     [load]
-    sun_torque = 1130.0                 # N m, default 0
-    [constraints]
-    locked = ["ring.theta", "planet.x"] # BODY.AXIS, see :func:`expand_locked_dofs`
+    sun_torque = 1130.0                 # N m
 
-Integers are accepted where numbers are expected (and stored as floats); booleans
-are not numbers; NaN and infinities are refused; unknown keys are refused. Every
-number must lie in its physical range (:data:`gearbif.model.limits.RANGES`, e.g.
-radii 1e-5 to 100 m, stiffnesses up to 1e14 N/m, torques within 1e9 N m), a
+Every problem found while reading one raises
+:class:`gearbif.model.case.CaseError` with a single line that names the key path
+and the problem, e.g. ``bodies.sun.mass: must be a positive finite number, got
+-1.0``; read from a file, the line starts with the file name. Integers are
+accepted where numbers are expected (and stored as floats); booleans are not
+numbers; NaN and infinities are refused; unknown keys are refused. Every
+number must lie in its physical range (:data:`gearbif.model.limits.RANGES`), a
 case has at most 100 planets and 1000 harmonics per series, every mesh
 stiffness must stay positive over the whole mesh cycle, names must be
-printable, and arrays or inline tables may nest at most 32 deep.
+printable, and arrays or inline tables may nest at most 32 deep. Base radii
+that do not fit the carrier radius and pressure angles give a
+:class:`~gearbif.model.case.CaseWarning`.
 
-Writing (:func:`dumps_case`) produces the canonical form: canonical key names,
-floats as floats, the locked DOFs expanded, fields that are None omitted, so that
-``loads_case(dumps_case(case)) == case`` for every valid case whose sequences are
-tuples and whose ``locked`` is canonical (as :func:`load_case` returns them).
+Writing (:func:`dumps_case`, :mod:`gearbif.model.casefile_write`) produces the
+canonical form, so that ``loads_case(dumps_case(case)) == case`` for every valid
+case whose sequences are tuples and whose ``locked`` is canonical (as
+:func:`load_case` returns them).
 """
 
 from __future__ import annotations
 
-import datetime
 import difflib
 import json
 import math
-import numbers
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-import tomli_w
-
-from gearbif.model import limits
-from gearbif.model.case import AXES, Body, Case, CaseError, Damping, Mesh
-from gearbif.model.limits import check_printable, check_range
+from gearbif.model import case_schema, limits
+from gearbif.model.case import (AXES, Body, Case, CaseError, CaseWarning, Damping, Mesh,
+                                equally_spaced_angles_deg)
+from gearbif.model.case_schema import PHASE_FROM_TEETH
+from gearbif.model.case_values import describe as _describe
 from gearbif.model.stiffness_table import StiffnessTable, mesh_at_torque
 
 CASES_DIR = Path(__file__).resolve().parent / "cases"
 """Folder of the built-in case files (package data ``model/cases/*.toml``)."""
 
-_REQUIRED = object()
-_TOP_KEYS = ("name", "description", "gearbox", "bodies", "meshes", "damping", "load",
-             "constraints")
-_GEARBOX_KEYS = ("planets", "planet_angles_deg", "sun_teeth", "planet_teeth", "ring_teeth")
 _BODIES = ("sun", "ring", "planet", "carrier")
-_BODY_OPTIONAL = ("bearing_stiffness", "torsional_stiffness", "bearing_damping",
-                  "torsional_damping")
 _MESHES = ("sun_planet", "ring_planet")
-_MESH_KEYS = ("pressure_angle_deg", "mean_stiffness", "cos", "sin", "half_backlash", "phase",
-              "damping", "error_mean", "error_cos", "error_sin", "stiffness_table")
-_TABLE_KEYS = ("torque", "mean", "cos", "sin", "extrapolate")
 _TABLE_FLAT = ("mean_stiffness", "cos", "sin")
-_DAMPING_KEYS = ("kind", "modal_ratios", "rayleigh", "mesh_damping")
-_DAMPING_KINDS = ("none", "modal", "rayleigh")
-_MESH_DAMPING = ("always", "contact")
 _DOF_RE = re.compile(r"^(sun|ring|carrier|planet)([0-9]*)\.(x|y|theta|\*)$")
 
 
-# --------------------------------------------------------------------------- messages
+# --------------------------------------------------------------------------- tables
 def _key(path: str, key: str) -> str:
     """Dotted key path, quoting keys that TOML would have to quote."""
     part = key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
     return f"{path}.{part}" if path else part
 
 
-def _describe(value: Any) -> str:
-    """A short one-line rendering of a value for an error message."""
-    if isinstance(value, bool):
-        return f"{str(value).lower()} (a boolean)"
-    if isinstance(value, str):
-        text = value if len(value) <= 40 else value[:37] + "..."
-        return f"{text!r} (a string)"
-    if isinstance(value, numbers.Integral):
-        return repr(int(value))
-    if isinstance(value, numbers.Real):
-        return repr(float(value))
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, (list, tuple)):
-        return f"an array of length {len(value)}"
-    if isinstance(value, (datetime.date, datetime.time)):
-        return f"{value.isoformat()} (a date/time)"
-    if value is None:
-        return "nothing (None)"
-    return f"a {type(value).__name__}"
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-# --------------------------------------------------------------------------- checkers
-def _number(test: Callable[[float], bool], wanted: str) -> Callable[[Any, str], float]:
-    def check(value: Any, path: str) -> float:
-        if not _is_number(value) or not math.isfinite(value) or not test(float(value)):
-            raise CaseError(f"{path}: must be {wanted}, got {_describe(value)}")
-        return float(value)
-    return check
-
-
-_finite = _number(lambda v: True, "a finite number")
-_positive = _number(lambda v: v > 0, "a positive finite number")
-_nonnegative = _number(lambda v: v >= 0, "a finite number >= 0")
-_pressure_angle = _number(lambda v: 0 < v < 90, "a number of degrees in (0, 90)")
-_fraction = _number(lambda v: 0 <= v < 1, "a number in [0, 1)")
-
-
-def _in(kind: str, base: Callable[[Any, str], float] = _finite) -> Callable[[Any, str], float]:
-    """``base`` (the type and sign check), then the range of :data:`limits.RANGES` ``kind``."""
-    def check(value: Any, path: str) -> float:
-        return check_range(base(value, path), path, kind, positive=base is _positive)
-    return check
-
-
-def _integer_ge1(value: Any, path: str) -> int:
-    if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
-        raise CaseError(f"{path}: must be an integer >= 1, got {_describe(value)}")
-    return int(value)
-
-
-def _teeth(value: Any, path: str) -> int:
-    return limits.check_count(_integer_ge1(value, path), path, limits.MAX_TEETH, "teeth")
-
-
-def _string(value: Any, path: str) -> str:
-    if not isinstance(value, str):
-        raise CaseError(f"{path}: must be a string, got {_describe(value)}")
-    return value
-
-
-def _name(value: Any, path: str) -> str:
-    text = _string(value, path)
-    if not text.strip() or "\n" in text or "\r" in text:
-        raise CaseError(f"{path}: must be a non-empty single-line string, got {_describe(text)}")
-    return check_printable(text, path)
-
-
-def _description(value: Any, path: str) -> str:
-    return check_printable(_string(value, path), path, multiline=True)
-
-
-def _choice(options: tuple[str, ...]) -> Callable[[Any, str], str]:
-    def check(value: Any, path: str) -> str:
-        if value not in options or not isinstance(value, str):
-            listed = ", ".join(repr(o) for o in options)
-            raise CaseError(f"{path}: must be one of {listed}, got {_describe(value)}")
-        return value
-    return check
-
-
-def _array(item: Callable[[Any, str], Any], most: int | None = None,
-           what: str = "entries") -> Callable[[Any, str], tuple]:
-    def check(value: Any, path: str) -> tuple:
-        if not isinstance(value, (list, tuple)):
-            raise CaseError(f"{path}: must be an array, got {_describe(value)}")
-        if most is not None:
-            limits.check_count(len(value), path, most, what)
-        return tuple(item(v, f"{path}[{i}]") for i, v in enumerate(value))
-    return check
-
-
-def _harmonics(kind: str) -> Callable[[Any, str], tuple]:
-    """An array of at most MAX_HARMONICS coefficients in the range ``kind``."""
-    return _array(_in(kind), limits.MAX_HARMONICS, "harmonics")
-
-
 class _Table:
-    """A TOML table being validated: refuses unknown keys, gets checked values."""
+    """A TOML table being validated against its schema: refuses unknown keys, reads values."""
 
-    def __init__(self, data: Any, path: str, allowed: tuple[str, ...], hints=None):
+    def __init__(self, data: Any, path: str, spec: case_schema.Table):
         if not isinstance(data, Mapping):
             raise CaseError(f"{path or 'case'}: must be a table, got {_describe(data)}")
         for key in data:
-            if key not in allowed:
-                hint = (hints or {}).get(key)
+            if key not in spec.names:
+                hint = spec.hint_map.get(key)
                 if hint is None:
-                    close = difflib.get_close_matches(str(key), allowed, n=1)
+                    close = difflib.get_close_matches(str(key), spec.names, n=1)
                     hint = f"did you mean '{close[0]}'?" if close else None
                 raise CaseError(f"{_key(path, str(key))}: unknown key"
                                 + (f" ({hint})" if hint else ""))
-        self.data, self.path = data, path
+        self.data, self.path, self.spec = data, path, spec
 
     def has(self, key: str) -> bool:
         return key in self.data
 
-    def get(self, key: str, check: Callable[[Any, str], Any], default: Any = _REQUIRED):
+    def get(self, key: str) -> Any:
+        """The checked value of ``key``, or its schema default when absent."""
+        spec = self.spec.key(key)
         if key not in self.data:
-            if default is _REQUIRED:
+            if spec.required:
                 raise CaseError(f"{_key(self.path, key)}: missing (required)")
-            return default
-        return check(self.data[key], _key(self.path, key))
+            return spec.default
+        return spec.value.check(self.data[key], _key(self.path, key))
 
-    def table(self, key: str, allowed: tuple[str, ...], required: bool = True, hints=None):
+    def table(self, key: str) -> "_Table":
+        """The sub-table ``key`` (empty when absent and optional)."""
+        required = self.spec.key(key).required
+        path = _key(self.path, key)
+        spec = case_schema.table(path)
         if key not in self.data:
             if required:
-                raise CaseError(f"{_key(self.path, key)}: missing (required table)")
-            return _Table({}, _key(self.path, key), allowed)
-        return _Table(self.data[key], _key(self.path, key), allowed, hints)
+                raise CaseError(f"{path}: missing (required table)")
+            return _Table({}, path, spec)
+        return _Table(self.data[key], path, spec)
 
 
 # --------------------------------------------------------------------------- locked DOFs
@@ -303,33 +180,17 @@ def expand_locked_dofs(patterns, planets: int, path: str = "constraints.locked")
 
 # --------------------------------------------------------------------------- reading
 def _body(bodies: _Table, which: str) -> Body:
-    radius_key = "radius" if which == "carrier" else "base_radius"
-    other = "base_radius" if which == "carrier" else "radius"
-    hint = (f"the carrier has 'radius'" if which == "carrier"
-            else f"the {which} has 'base_radius'; only the carrier has 'radius'")
-    allowed = ("mass", "inertia_over_r2", radius_key) + _BODY_OPTIONAL
-    t = bodies.table(which, allowed, hints={other: hint})
-    if which == "planet":
-        for key in ("torsional_stiffness", "torsional_damping"):
-            if t.has(key) and t.get(key, _finite) != 0:
-                raise CaseError(f"{_key(t.path, key)}: must be 0 or absent (planets have no "
-                                f"torsional bearing, k_pu = 0), got {_describe(t.data[key])}")
-    return Body(
-        mass=t.get("mass", _in("mass", _positive)),
-        inertia_over_r2=t.get("inertia_over_r2", _in("mass", _positive)),
-        radius=t.get(radius_key, _in("length", _positive)),
-        bearing_stiffness=t.get("bearing_stiffness", _in("stiffness", _nonnegative), 0.0),
-        torsional_stiffness=t.get("torsional_stiffness",
-                                  _in("torsional_stiffness", _nonnegative), 0.0),
-        bearing_damping=t.get("bearing_damping", _in("damping", _nonnegative), 0.0),
-        torsional_damping=t.get("torsional_damping", _in("torsional_damping", _nonnegative),
-                                0.0),
-    )
+    t = bodies.table(which)
+    return Body(mass=t.get("mass"), inertia_over_r2=t.get("inertia_over_r2"),
+                radius=t.get("radius" if which == "carrier" else "base_radius"),
+                bearing_stiffness=t.get("bearing_stiffness"),
+                torsional_stiffness=t.get("torsional_stiffness"),
+                bearing_damping=t.get("bearing_damping"),
+                torsional_damping=t.get("torsional_damping"))
 
 
-def _pair(t: _Table, first: str, second: str, kind: str) -> tuple[tuple, tuple]:
-    a = t.get(first, _harmonics(kind), ())
-    b = t.get(second, _harmonics(kind), ())
+def _pair(t: _Table, first: str, second: str) -> tuple[tuple, tuple]:
+    a, b = t.get(first), t.get(second)
     if len(a) != len(b):
         if not t.has(second):
             raise CaseError(f"{_key(t.path, second)}: missing ({first} has length {len(a)})")
@@ -340,18 +201,12 @@ def _pair(t: _Table, first: str, second: str, kind: str) -> tuple[tuple, tuple]:
     return a, b
 
 
-def _boolean(value: Any, path: str) -> bool:
-    if not isinstance(value, bool):
-        raise CaseError(f"{path}: must be true or false, got {_describe(value)}")
-    return value
-
-
 def _rows(t: _Table, key: str, nodes: int) -> tuple[tuple[float, ...], ...] | None:
     """An array of ``nodes`` equally long arrays of finite numbers (None if absent)."""
     if not t.has(key):
         return None
     path = _key(t.path, key)
-    rows = t.get(key, _array(_harmonics("harmonic")))
+    rows = t.get(key)
     if len(rows) != nodes:
         raise CaseError(f"{path}: needs one row per torque ({nodes}), got {len(rows)}")
     for i, row in enumerate(rows[1:], start=1):
@@ -362,12 +217,12 @@ def _rows(t: _Table, key: str, nodes: int) -> tuple[tuple[float, ...], ...] | No
 
 
 def _stiffness_table(mesh: _Table) -> StiffnessTable:
-    t = mesh.table("stiffness_table", _TABLE_KEYS)
+    t = mesh.table("stiffness_table")
     for key in _TABLE_FLAT:
         if mesh.has(key):
             raise CaseError(f"{_key(mesh.path, key)}: must be absent when stiffness_table is "
                             f"given (the stiffness comes from the table)")
-    torques = t.get("torque", _array(_in("table_torque", _nonnegative)))
+    torques = t.get("torque")
     path = _key(t.path, "torque")
     if not torques:
         raise CaseError(f"{path}: must hold at least one torque")
@@ -375,7 +230,7 @@ def _stiffness_table(mesh: _Table) -> StiffnessTable:
         if torques[i] <= torques[i - 1]:
             raise CaseError(f"{path}: must be strictly ascending, got {torques[i - 1]!r} "
                             f"then {torques[i]!r}")
-    mean = t.get("mean", _array(_in("mesh_stiffness", _positive)))
+    mean = t.get("mean")
     if len(mean) != len(torques):
         raise CaseError(f"{_key(t.path, 'mean')}: needs one value per torque "
                         f"({len(torques)}), got {len(mean)}")
@@ -395,37 +250,58 @@ def _stiffness_table(mesh: _Table) -> StiffnessTable:
         limits.check_stiffness_positive(mean[j], (cos or empty)[j], (sin or empty)[j], t.path,
                                         f" of the row for {limits.fmt(torque)} N m")
     return StiffnessTable(torques=torques, mean=mean, cos=cos or empty, sin=sin or empty,
-                          extrapolate=t.get("extrapolate", _boolean, False))
+                          extrapolate=t.get("extrapolate"))
 
 
-def _mesh(meshes: _Table, which: str, planets: int) -> Mesh:
-    t = meshes.table(which, _MESH_KEYS)
-    pressure = t.get("pressure_angle_deg", _pressure_angle)
+def phases_from_teeth(which: str, sun_teeth: int | None, ring_teeth: int | None,
+                      angles_deg, path: str) -> tuple[float, ...]:
+    """The ``phase`` of mesh family ``which`` for ``phase = "from_teeth"``.
+
+    Parker & Lin's phases (:func:`gearbif.model.phasing.mesh_phases`, no
+    sun-ring offset): sun-planet ``frac(Z_s psi_n / 2 pi)``, ring-planet
+    ``frac(-Z_r psi_n / 2 pi)``. CaseError naming ``path`` without both tooth counts.
+    """
+    from gearbif.model.phasing import mesh_phases
+
+    for key, value in (("sun_teeth", sun_teeth), ("ring_teeth", ring_teeth)):
+        if value is None:
+            raise CaseError(f'{path}: "{PHASE_FROM_TEETH}" needs gearbox.{key} '
+                            f"(the phases follow from the tooth counts)")
+    gamma_s, gamma_r = mesh_phases(sun_teeth, ring_teeth, [math.radians(a) for a in angles_deg])
+    return tuple(float(g) for g in (gamma_s if which == "sun_planet" else gamma_r))
+
+
+def _mesh(meshes: _Table, which: str, gearbox: dict) -> Mesh:
+    t = meshes.table(which)
+    pressure = t.get("pressure_angle_deg")
     table = _stiffness_table(t) if t.has("stiffness_table") else None
     if table is None:
-        mean = t.get("mean_stiffness", _in("mesh_stiffness", _positive))
-        cos, sin = _pair(t, "cos", "sin", "harmonic")
+        mean = t.get("mean_stiffness")
+        cos, sin = _pair(t, "cos", "sin")
         limits.check_stiffness_positive(mean, cos, sin, t.path)
     else:   # filled in at the case torque by _case
         mean, cos, sin = table.mean[0], table.cos[0], table.sin[0]
-    half_backlash = t.get("half_backlash", _in("backlash", _nonnegative), 0.0)
-    phase = t.get("phase", _array(_fraction, limits.MAX_PLANETS), None)
-    if phase is not None and len(phase) != planets:
+    half_backlash = t.get("half_backlash")
+    phase = t.get("phase")
+    planets = gearbox["planets"]
+    if phase == PHASE_FROM_TEETH:
+        phase = phases_from_teeth(which, gearbox["sun_teeth"], gearbox["ring_teeth"],
+                                  gearbox["angles"], _key(t.path, "phase"))
+    elif phase is not None and len(phase) != planets:
         raise CaseError(f"{_key(t.path, 'phase')}: needs one value per planet ({planets}), "
                         f"got {len(phase)}")
-    damping = t.get("damping", _in("damping", _nonnegative), 0.0)
-    error_mean = t.get("error_mean", _in("error"), 0.0)
-    error_cos, error_sin = _pair(t, "error_cos", "error_sin", "error")
+    error_mean = t.get("error_mean")
+    error_cos, error_sin = _pair(t, "error_cos", "error_sin")
     return Mesh(pressure_angle_deg=pressure, mean_stiffness=mean, cos=cos, sin=sin,
-                half_backlash=half_backlash, phase=phase, damping=damping,
+                half_backlash=half_backlash, phase=phase, damping=t.get("damping"),
                 error_mean=error_mean, error_cos=error_cos, error_sin=error_sin,
                 stiffness_table=table)
 
 
 def _damping(top: _Table) -> Damping:
-    t = top.table("damping", _DAMPING_KEYS, required=False)
-    kind = t.get("kind", _choice(_DAMPING_KINDS), None)
-    mesh_damping = t.get("mesh_damping", _choice(_MESH_DAMPING), "always")
+    t = top.table("damping")
+    kind = t.get("kind")
+    mesh_damping = t.get("mesh_damping")
     if t.has("modal_ratios") and t.has("rayleigh"):
         raise CaseError(f"{t.path}: give either modal_ratios or rayleigh, not both")
     implied = "modal" if t.has("modal_ratios") else "rayleigh" if t.has("rayleigh") else "none"
@@ -436,16 +312,14 @@ def _damping(top: _Table) -> Damping:
         key = "modal_ratios" if kind == "modal" else "rayleigh"
         raise CaseError(f"{_key(t.path, 'kind')}: {kind!r} needs {_key(t.path, key)}")
     if implied == "modal":
-        ratios = t.get("modal_ratios", _array(_fraction, 3 * limits.MAX_PLANETS + 9, "ratios"))
+        ratios = t.get("modal_ratios")
         if not ratios:
             raise CaseError(f"{_key(t.path, 'modal_ratios')}: must hold at least one ratio")
         return Damping(kind="modal", modal_ratios=ratios, mesh_damping=mesh_damping)
     if implied == "rayleigh":
-        r = t.table("rayleigh", ("alpha", "beta"))
-        return Damping(kind="rayleigh",
-                       rayleigh_alpha=r.get("alpha", _in("rayleigh_alpha", _nonnegative)),
-                       rayleigh_beta=r.get("beta", _in("rayleigh_beta", _nonnegative)),
-                       mesh_damping=mesh_damping)
+        r = t.table("rayleigh")
+        return Damping(kind="rayleigh", rayleigh_alpha=r.get("alpha"),
+                       rayleigh_beta=r.get("beta"), mesh_damping=mesh_damping)
     return Damping(kind="none", mesh_damping=mesh_damping)
 
 
@@ -458,46 +332,77 @@ def _distinct_angles(angles: tuple[float, ...], path: str) -> None:
         raise CaseError(f"{path}: two planets at the same angle (modulo 360 degrees)")
 
 
+def geometry_mismatches(case: Case) -> list[str]:
+    """The mesh-geometry relations ``case`` breaks by more than ``limits.GEOMETRY_RTOL``.
+
+    The centre distance r_c and the base radii are tied by the pressure angles:
+    r_c cos(alpha_s) = r_bs + r_bp (sun-planet) and r_c cos(alpha_r) = r_br - r_bp
+    (ring-planet). Each broken relation is one line naming both sides, the
+    relative difference |r_c cos(alpha) - rhs| / (r_c cos(alpha)) and the keys.
+    """
+    r_c, r_bs, r_bp, r_br = (case.carrier.radius, case.sun.radius, case.planet.radius,
+                             case.ring.radius)
+    out = []
+    for mesh, alpha_name, rhs, rhs_text, keys in (
+            ("sun_planet", "alpha_s", r_bs + r_bp, "r_bs + r_bp", "bodies.sun.base_radius"),
+            ("ring_planet", "alpha_r", r_br - r_bp, "r_br - r_bp", "bodies.ring.base_radius")):
+        alpha = getattr(case, mesh).pressure_angle_deg
+        lhs = r_c * math.cos(math.radians(alpha))
+        relative = abs(lhs - rhs) / lhs
+        if relative > limits.GEOMETRY_RTOL:
+            out.append(f"mesh geometry: r_c cos({alpha_name}) = {lhs:.6g} m but {rhs_text} = "
+                       f"{rhs:.6g} m (relative difference {relative:.2g} > "
+                       f"{limits.GEOMETRY_RTOL:g}; keys bodies.carrier.radius, "
+                       f"meshes.{mesh}.pressure_angle_deg, {keys}, bodies.planet.base_radius)")
+    return out
+
+
 def case_from_dict(data: Mapping[str, Any], origin: str | None = None) -> Case:
     """Validate a parsed case file (nested mappings) and build the :class:`Case`.
 
     Raises :class:`CaseError` naming the first offending key; with ``origin``
-    (a file or case name) the message starts with ``"<origin>: "``.
+    (a file or case name) the message starts with ``"<origin>: "``. Warns
+    (:class:`~gearbif.model.case.CaseWarning`) for each relation of
+    :func:`geometry_mismatches` the case breaks (one warning, one line).
     """
     try:
-        return _case(data)
+        case = _case(data)
     except CaseError as exc:
         if origin:
             raise CaseError(f"{origin}: {exc}") from None
         raise
+    mismatches = geometry_mismatches(case)
+    if mismatches:   # one line; the same text from every reading of the case, printed once
+        warnings.warn("; ".join(mismatches), CaseWarning)
+    return case
 
 
 def _case(data: Mapping[str, Any]) -> Case:
-    top = _Table(data, "", _TOP_KEYS)
-    name = top.get("name", _name)
-    description = top.get("description", _description, "")
-    gearbox = top.table("gearbox", _GEARBOX_KEYS)
-    planets = limits.check_planets(gearbox.get("planets", _integer_ge1),
-                                   _key(gearbox.path, "planets"))
-    angles = gearbox.get("planet_angles_deg", _array(_in("angle"), limits.MAX_PLANETS), None)
+    top = _Table(data, "", case_schema.TOP)
+    name = top.get("name")
+    description = top.get("description")
+    gearbox = top.table("gearbox")
+    planets = gearbox.get("planets")
+    angles = gearbox.get("planet_angles_deg")
     if angles is not None:
         path = _key(gearbox.path, "planet_angles_deg")
         if len(angles) != planets:
             raise CaseError(f"{path}: needs one angle per planet ({planets}), got {len(angles)}")
         _distinct_angles(angles, path)
-    teeth = {k: gearbox.get(k, _teeth, None)
-             for k in ("sun_teeth", "planet_teeth", "ring_teeth")}
-    bodies = top.table("bodies", _BODIES)
+    teeth = {k: gearbox.get(k) for k in ("sun_teeth", "planet_teeth", "ring_teeth")}
+    bodies = top.table("bodies")
     body = {b: _body(bodies, b) for b in _BODIES}
-    meshes = top.table("meshes", _MESHES)
-    mesh = {m: _mesh(meshes, m, planets) for m in _MESHES}
+    meshes = top.table("meshes")
+    context = {"planets": planets, "angles": angles or equally_spaced_angles_deg(planets),
+               **teeth}
+    mesh = {m: _mesh(meshes, m, context) for m in _MESHES}
     damping = _damping(top)
-    load = top.table("load", ("sun_torque",), required=False)
-    sun_torque = load.get("sun_torque", _in("torque"), 0.0)
+    load = top.table("load")
+    sun_torque = load.get("sun_torque")
     for m in _MESHES:   # tabulated stiffness: the flat values are those at the case torque
         mesh[m] = mesh_at_torque(mesh[m], sun_torque, f"meshes.{m}.stiffness_table")
-    constraints = top.table("constraints", ("locked",), required=False)
-    locked = expand_locked_dofs(constraints.data.get("locked", ()), planets,
+    constraints = top.table("constraints")
+    locked = expand_locked_dofs(constraints.get("locked"), planets,
                                 _key(constraints.path, "locked"))
     return Case(name=name, planets=planets, sun=body["sun"], ring=body["ring"],
                 carrier=body["carrier"], planet=body["planet"],
@@ -565,114 +470,20 @@ def load_case(source: str | os.PathLike) -> Case:
     return loads_case(raw, shown)
 
 
-# --------------------------------------------------------------------------- writing
-def _out(value: Any) -> Any:
-    """Numbers as floats (bools and other types pass through for the validator)."""
-    return float(value) if _is_number(value) else value
 
 
-def _out_int(value: Any) -> Any:
-    """Integers as Python ints (anything else passes through for the validator)."""
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
-        return int(value)
-    return value
+_WRITER = ("case_to_dict", "dumps_case", "validate_case")
 
 
-def _outs(values: Any) -> Any:
-    if hasattr(values, "__len__") and not isinstance(values, (str, bytes, Mapping)):
-        return [_out(v) for v in values]
-    return values
+def __getattr__(name: str):
+    """The writer's functions (:mod:`gearbif.model.casefile_write`, which imports this module)."""
+    if name in _WRITER:
+        from gearbif.model import casefile_write
+
+        return getattr(casefile_write, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _body_dict(body: Body, which: str) -> dict[str, Any]:
-    d = {"mass": _out(body.mass), "inertia_over_r2": _out(body.inertia_over_r2),
-         ("radius" if which == "carrier" else "base_radius"): _out(body.radius),
-         "bearing_stiffness": _out(body.bearing_stiffness)}
-    if which != "planet" or body.torsional_stiffness != 0:
-        d["torsional_stiffness"] = _out(body.torsional_stiffness)
-    for key in ("bearing_damping", "torsional_damping"):
-        if getattr(body, key) != 0:
-            d[key] = _out(getattr(body, key))
-    return d
-
-
-def _table_dict(table: Any) -> Any:
-    if not isinstance(table, StiffnessTable):
-        return table   # for the validator to refuse
-    d: dict[str, Any] = {"torque": _outs(table.torques), "mean": _outs(table.mean)}
-    if table.harmonics:
-        d["cos"] = [_outs(row) for row in table.cos]
-        d["sin"] = [_outs(row) for row in table.sin]
-    d["extrapolate"] = table.extrapolate
-    return d
-
-
-def _mesh_dict(mesh: Mesh) -> dict[str, Any]:
-    d = {"pressure_angle_deg": _out(mesh.pressure_angle_deg)}
-    if mesh.stiffness_table is None:
-        d.update({"mean_stiffness": _out(mesh.mean_stiffness),
-                  "cos": _outs(mesh.cos), "sin": _outs(mesh.sin)})
-    d["half_backlash"] = _out(mesh.half_backlash)
-    if mesh.phase is not None:
-        d["phase"] = _outs(mesh.phase)
-    if mesh.damping != 0:
-        d["damping"] = _out(mesh.damping)
-    if mesh.error_mean != 0:
-        d["error_mean"] = _out(mesh.error_mean)
-    if len(mesh.error_cos) or len(mesh.error_sin):
-        d["error_cos"], d["error_sin"] = _outs(mesh.error_cos), _outs(mesh.error_sin)
-    if mesh.stiffness_table is not None:
-        d["stiffness_table"] = _table_dict(mesh.stiffness_table)
-    return d
-
-
-def _damping_dict(damping: Damping) -> dict[str, Any]:
-    d: dict[str, Any] = {}
-    if damping.kind not in ("modal", "rayleigh"):
-        d["kind"] = damping.kind
-    if damping.kind == "modal" or len(damping.modal_ratios):
-        d["modal_ratios"] = _outs(damping.modal_ratios)
-    if damping.kind == "rayleigh" or damping.rayleigh_alpha != 0 or damping.rayleigh_beta != 0:
-        d["rayleigh"] = {"alpha": _out(damping.rayleigh_alpha),
-                         "beta": _out(damping.rayleigh_beta)}
-    d["mesh_damping"] = damping.mesh_damping
-    return d
-
-
-def case_to_dict(case: Case) -> dict[str, Any]:
-    """The canonical case-file mapping of ``case`` (not validated; see :func:`dumps_case`)."""
-    d: dict[str, Any] = {"name": case.name}
-    if case.description:
-        d["description"] = case.description
-    gearbox: dict[str, Any] = {"planets": _out_int(case.planets)}
-    if case.planet_angles_deg is not None:
-        gearbox["planet_angles_deg"] = _outs(case.planet_angles_deg)
-    for key in ("sun_teeth", "planet_teeth", "ring_teeth"):
-        if getattr(case, key) is not None:
-            gearbox[key] = _out_int(getattr(case, key))
-    d["gearbox"] = gearbox
-    d["bodies"] = {b: _body_dict(getattr(case, b), b) for b in _BODIES}
-    d["meshes"] = {m: _mesh_dict(getattr(case, m)) for m in _MESHES}
-    d["damping"] = _damping_dict(case.damping)
-    d["load"] = {"sun_torque": _out(case.sun_torque)}
-    if case.locked:
-        d["constraints"] = {"locked": list(case.locked)}
-    return d
-
-
-def validate_case(case: Case) -> Case:
-    """Check a Case built in Python by the case-file rules; return its canonical form.
-
-    The canonical form equals ``case`` when its sequences are tuples and its
-    ``locked`` is expanded and sorted; patterns in ``locked`` are expanded.
-    """
-    return case_from_dict(case_to_dict(case), origin=f"case {case.name!r}")
-
-
-def dumps_case(case: Case) -> str:
-    """The canonical TOML text of a (validated) case: ``loads_case(dumps_case(c)) == c``."""
-    data = case_to_dict(case)
-    case_from_dict(data, origin=f"case {case.name!r}")
-    # tomli_w's multi-line strings turn "\r\n" into "\n"; keep exactness then.
-    multiline = not any("\r" in s for s in (case.name, case.description))
-    return tomli_w.dumps(data, multiline_strings=multiline)
+__all__ = ["CASES_DIR", "builtin_case_names", "builtin_case_path", "case_from_dict",
+           "case_to_dict", "dumps_case", "expand_locked_dofs", "geometry_mismatches",
+           "load_case", "loads_case", "phases_from_teeth", "validate_case"]

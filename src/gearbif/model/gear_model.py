@@ -120,6 +120,7 @@ class GearModel:
         ``q_ref = equilibrium.q`` and ``torque_ref``.
         """
         t = self.case.sun_torque if torque is None else float(torque)
+        limits.check_torque(t, "torque")
         if not self.torque_dependent or t == self.torque_ref:
             return TorqueModel(t, self.lin, self.modal, self.damping, self.damping_switch,
                                self.arrays, self.fastest_rate_hz)
@@ -169,7 +170,8 @@ class GearModel:
     def par(self, mesh_frequency_hz: float, torque: float | None = None) -> np.ndarray:
         """Kernel parameter vector [f_m, T], both checked.
 
-        The torque must lie in ``limits.RANGES["torque"]``; the mesh frequency
+        The torque must lie in ``limits.RANGES["torque"]`` (0 to 1e9 N m, no
+        reverse drive: :func:`~gearbif.model.limits.check_torque`); the mesh frequency
         within a factor :data:`~gearbif.model.limits.FREQUENCY_RATIO` of the
         model's fastest rate at that torque (below, a mesh period costs more
         than 2e4 integration steps; above, the mesh excitation moves the gear
@@ -178,9 +180,7 @@ class GearModel:
         if not (np.isfinite(mesh_frequency_hz) and mesh_frequency_hz > 0):
             raise CaseError(f"mesh_frequency_hz: must be a positive finite number, got {mesh_frequency_hz}")
         t = self.case.sun_torque if torque is None else float(torque)
-        if not np.isfinite(t):
-            raise CaseError(f"torque: must be finite, got {torque}")
-        limits.check_range(t, "torque", "torque")
+        limits.check_torque(t, "torque")
         f = float(mesh_frequency_hz)
         rate = self.at_torque(t).fastest_rate_hz if self.torque_dependent else self.fastest_rate_hz
         lo, hi = limits.mesh_frequency_range(rate)
@@ -289,11 +289,13 @@ def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50,
     Raises
     ------
     CaseError
-        When the torque drives a rigid-body motion (no equilibrium exists), or
+        When the torque is negative (reverse drive is not supported,
+        :func:`~gearbif.model.limits.check_torque`), when it drives a rigid-body motion (no equilibrium exists), or
         when the static displacement leaves the small-displacement model (more
         than 10 % of the smallest radius: stiffnesses or torque in wrong
         units). ``name`` is the field named in the message.
     """
+    limits.check_torque(torque, name)
     case = lin.case
     kbar = np.array([m.mean_stiffness for m in lin.meshes])
     b = np.array([m.half_backlash for m in lin.meshes])
@@ -313,8 +315,8 @@ def static_equilibrium(lin: LinearModel, torque: float, max_iter: int = 50,
             # singular: acceptable only if the load does not drive the null space
             if np.linalg.norm(K @ q_new - rhs) > 1e-9 * max(np.linalg.norm(rhs), 1e-30):
                 raise CaseError(
-                    "load.sun_torque: no static equilibrium, the torque drives a rigid-body "
-                    "motion (nothing holds the rotation; lock or support a member)")
+                    f"{name}: no static equilibrium, the torque drives a rigid-body "
+                    f"motion (nothing holds the rotation; lock or support a member)")
         q = q_new
         g, s_new = _dead_zone(W @ q - ebar, b)
         if np.array_equal(s_new, s):
@@ -392,7 +394,7 @@ def build_model(case: Case, torque_ref: float | None = None) -> GearModel:
     case = validate_case(case)
     t_ref = case.sun_torque if torque_ref is None else float(torque_ref)
     if torque_ref is not None:
-        limits.check_range(t_ref, "torque_ref", "torque")
+        limits.check_torque(t_ref, "torque_ref")
     lin = linear_model(case_at_torque(case, t_ref))
     modal = modal_analysis(lin)
     C, c_switch = damping_matrices(lin, modal)

@@ -61,7 +61,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "rayleigh_beta": (0.0, 1e-1, "s"),
     "backlash": (0.0, 1e-2, "m"),                # half backlash: 10 mm
     "error": (-1e-2, 1e-2, "m"),                 # static transmission error
-    "torque": (-1e9, 1e9, "N m"),                # sun torque
+    "torque": (0.0, 1e9, "N m"),                 # sun torque (no reverse drive, see check_torque)
     "table_torque": (0.0, 1e9, "N m"),
     "angle": (-720.0, 720.0, "deg"),             # planet position angles
 }
@@ -92,6 +92,17 @@ FREQUENCY_RATIO = 1e4
 RTOL_MIN = 100 * float(np.finfo(float).eps)
 """Smallest relative tolerance (100 machine epsilons, 2.2e-14)."""
 
+GEOMETRY_RTOL = 1e-3
+"""Relative tolerance of the mesh geometry r_c cos(alpha_s) = r_bs + r_bp and
+r_c cos(alpha_r) = r_br - r_bp before a case is warned about.
+
+Gear data are printed with 3 to 5 significant digits: the paper's case (r_c =
+88.9 mm, base diameters to 0.01 mm, pressure angles to 0.01 deg) satisfies both
+to 1.3e-5 and 2.9e-5, and rounding a radius to 3 significant digits moves a side
+by up to 5.6e-4. A difference above 1e-3 is more than rounding: 0.13 deg of the
+sun-planet pressure angle (0.16 deg ring-planet) or 0.08 mm on 80 mm.
+"""
+
 
 def fmt(value: float) -> str:
     """A number for a message: ``%g`` with four significant digits."""
@@ -119,6 +130,21 @@ def check_range(value: float, path: str, kind: str, positive: bool = False) -> f
         raise CaseError(f"{path}: out of range, got {fmt(value)} {unit} "
                         f"(allowed {low} to {fmt(hi)} {unit})")
     return value
+
+
+REVERSE_DRIVE = ("reverse drive is not supported: the static equilibrium and the mesh-force "
+                 "measures assume loaded drive flanks")
+"""Why a negative torque is refused (:func:`check_torque`)."""
+
+
+def check_torque(value: float, path: str) -> float:
+    """A sun torque in [0, 1e9] N m: ``path: must be >= 0 N m, got -500 (reverse drive ...)``."""
+    if not (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value)):
+        raise CaseError(f"{path}: must be a finite number of N m, got {value!r}")
+    if value < 0:
+        raise CaseError(f"{path}: must be >= 0 N m, got {fmt(value)} ({REVERSE_DRIVE})")
+    return check_range(float(value), path, "torque")
 
 
 def check_count(value: int, path: str, most: int, what: str, why: str = "") -> int:

@@ -372,7 +372,7 @@ def torque_sweep(case, mesh_frequency_hz: float, t_from: float, t_to: float, poi
     """Sweep the sun torque over ``linspace(t_from, t_to, points)`` [N m] at one mesh frequency.
 
     Parameters as :func:`frequency_sweep`; ``mesh_frequency_hz`` [Hz] is fixed,
-    t_from < t_to (finite; negative torques drive the other flank).
+    0 <= t_from < t_to (reverse drive, a negative torque, is not supported).
     """
     spec = torque_sweep_spec(case, mesh_frequency_hz, t_from, t_to, points, direction=direction,
                              options=options, coordinate=coordinate,
