@@ -20,12 +20,17 @@ def test_bound_stop_lands_exactly_on_the_bound():
     assert br.status == "bound" and "p_max" in br.stop_reason
     assert br.p[-1] == 1.0 and abs(br.u[-1, 0] - 2.0) < 1e-12
     assert np.all(np.diff(br.p) > 0)
+    assert br.stop["kind"] == "bound" and br.stop["bound"] == "p_max"
+    assert br.stop["value"] == 1.0 and br.stop["p"] == 1.0 and br.stop["steps"] == br.n_steps
 
 
 def test_max_steps():
     br = continuation(line(), np.array([0.0]), 0.0, ContinuationOptions(ds=0.05, max_steps=7))
     assert br.status == "max_steps" and br.n_steps == 7 and br.n_points == 8
     assert "max_steps=7" in br.stop_reason
+    # the machine-readable record: a layer that knows what p is can say it in its own terms
+    assert br.stop == {"kind": "max_steps", "steps": 7, "p": br.p[-1], "detail": "",
+                       "option": "max_steps", "value": 7, "state": ""}
 
 
 def test_corrector_failure_where_no_solution_exists():
@@ -41,6 +46,9 @@ def test_corrector_failure_where_no_solution_exists():
     assert br.status == "corrector_failed"
     assert "ds_min" in br.stop_reason and "non-finite" in br.stop_reason
     assert "orbit with amplitude" in br.stop_reason           # the describe() hook
+    assert br.stop["kind"] == "corrector_failed" and br.stop["option"] == "ds_min"
+    assert br.stop["value"] == 1e-6 and br.stop["p"] == br.p[-1]
+    assert br.stop["state"].startswith("orbit with amplitude") and "non-finite" in br.stop["detail"]
     assert br.p[-1] <= 1.0 and br.p[-1] > 1.0 - 1e-4          # got as close as ds_min allows
     assert br.n_rejected > 0
 
@@ -88,7 +96,9 @@ def test_initial_point_failure_gives_an_empty_branch():
     br = continuation(prob, np.array([0.5]), 0.0, OPTS)   # u^2 = -1 has no real solution
     assert br.status == "corrector_failed" and "initial point" in br.stop_reason
     assert br.n_points == 0 and br.u.shape == (0, 1)
+    assert br.stop["kind"] == "initial_not_converged" and br.stop["p"] == 0.0
     json.dumps(br.to_dict(), allow_nan=False)
+    assert type(br).from_dict(br.to_dict()).stop == br.stop
 
 
 def test_invalid_input_raises_value_error():

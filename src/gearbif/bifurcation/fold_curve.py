@@ -44,6 +44,7 @@ from ..model.case import CaseError
 from ..model.limits import check_rtol
 from ..periodic import GearFlowMap, PeriodicOrbit, grazing_margins
 from .orbit_branch import GearSpecialPoint
+from .stops import describe_stop, physical_stop
 
 __all__ = ["FoldCurveOptions", "FoldCurve", "fold_curve", "grazing_curve"]
 
@@ -103,7 +104,8 @@ class FoldCurve:
     states : (m, 2n) kernel states of the orbits on the curve.
     turning_points : tuple of (mesh_frequency_hz, torque): extrema of the torque
         along the curve (for folds: cusps, where two fold curves meet).
-    status, stop_reason : how the run ended (engine statuses).
+    status, stop_reason : how the run ended (engine statuses), the reason in physical units
+        (e.g. ``stopped after 60 steps at 1300 N m (1852.1 Hz) (raise options.max_steps)``).
     counters : flows, monodromies, seconds.
     engine_branch : the engine Branch (scaled units).
     """
@@ -121,9 +123,14 @@ class FoldCurve:
     side: str | None = None
     counters: dict = field(default_factory=dict)
     engine_branch: object = None
+    stop: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.torque.size)
+
+    def stop_message(self, names: dict | None = None) -> str:
+        """:attr:`stop_reason` naming the options as the caller does (see ``describe_stop``)."""
+        return describe_stop(self.stop, names) if self.stop else self.stop_reason
 
     def frequency_at(self, torque: float) -> float:
         """Mesh frequency of the curve at ``torque`` (linear interpolation; nan outside)."""
@@ -266,9 +273,12 @@ def _curve(model, sh, branch, kind, mesh, side, wall, n_state) -> FoldCurve:
                 "residual_evaluations": branch.n_residual_evals,
                 "jacobian_evaluations": branch.n_jacobian_evals,
                 **sh.flowmap.counters.snapshot(), "seconds": time.perf_counter() - wall}
+    f_last = float(f[-1]) if m else sh.f_ref     # the stop is at the last point of the curve
+    stop = physical_stop(branch.stop, lambda p: (f_last, p * sh.T_ref), "torque")
     return FoldCurve(model.case.name, kind, sh.period_k, f, T,
                      branch.u[:, :sh.flowmap.n] * sh.scale if m else np.empty((0, sh.flowmap.n)),
-                     turning, branch.status, branch.stop_reason, mesh, side, counters, branch)
+                     turning, branch.status, describe_stop(stop), mesh, side, counters, branch,
+                     stop)
 
 
 def fold_curve(case, fold: GearSpecialPoint, torque_to: float, *,

@@ -35,6 +35,7 @@ from ..model.limits import check_rtol
 from ..periodic import (GearFlowMap, PeriodicOrbit, gear_periodic_orbit, grazing_margins,
                         orbit_samples)
 from .orbit_problem import OrbitProblem
+from .stops import describe_stop, physical_stop
 
 __all__ = ["OrbitContinuationOptions", "GearSpecialPoint", "GearBranch", "GearOrbitProblem",
            "continue_orbits", "gear_branch", "SPECIAL_POINT_KINDS", "VERTICAL_TANGENT"]
@@ -189,9 +190,12 @@ class GearBranch:
     states : (m, 2n) kernel states on the orbits (tau = 0).
     special_points : GearSpecialPoint in order along the branch.
     status, stop_reason : how the run ended (``"start_failed"`` if the start
-        orbit was not found, else the engine's status).
+        orbit was not found, else the engine's status), the reason in physical
+        units, e.g. ``stopped after 40 steps at 4693.27 Hz (raise options.max_steps)``.
     counters : continuation steps, flows, monodromies, seconds.
     engine_branch : the engine's :class:`~gearbif.continuation.Branch` (scaled units).
+    stop : the stop record in physical units (:func:`~gearbif.bifurcation.stops.physical_stop`;
+        empty for branches read from files that predate it).
     """
 
     case_name: str
@@ -208,6 +212,12 @@ class GearBranch:
     stop_reason: str
     counters: dict = field(default_factory=dict)
     engine_branch: object = None
+    stop: dict = field(default_factory=dict)
+
+    def stop_message(self, names: dict | None = None) -> str:
+        """:attr:`stop_reason` with the options named as the caller calls them (``names``:
+        e.g. ``{"max_steps": "--max-steps"}``, see :func:`~gearbif.bifurcation.stops.describe_stop`)."""
+        return describe_stop(self.stop, names) if self.stop else self.stop_reason
 
     @property
     def parameter_values(self) -> np.ndarray:
@@ -227,7 +237,7 @@ class GearBranch:
     def to_dict(self) -> dict:
         return {
             "case": self.case_name, "parameter": self.parameter, "period": self.period_k,
-            "status": self.status, "stop_reason": self.stop_reason,
+            "status": self.status, "stop_reason": self.stop_reason, "stop": dict(self.stop),
             "branch": [{"mesh_frequency_hz": float(f), "torque": float(t), "rms": _num(r),
                         "stable": bool(s), "spectral_radius": _num(q)}
                        for f, t, r, s, q in zip(self.mesh_frequency_hz, self.torque, self.rms,
@@ -425,7 +435,8 @@ def _empty_branch(model, prob, reason, wall) -> GearBranch:
     e = np.empty(0)
     return GearBranch(model.case.name, prob.parameter, prob.period_k, e, e, e, np.empty(0, bool), e,
                       np.empty((0, 2 * model.n)), (), "start_failed", reason,
-                      {"seconds": time.perf_counter() - wall})
+                      {"seconds": time.perf_counter() - wall},
+                      stop={"kind": "start_failed", "steps": 0, "detail": reason})
 
 
 def gear_branch(model, prob: GearOrbitProblem, branch, wall: float | None = None) -> GearBranch:
@@ -451,6 +462,7 @@ def gear_branch(model, prob: GearOrbitProblem, branch, wall: float | None = None
                 "jacobian_evaluations": branch.n_jacobian_evals, **prob.cost()}
     if wall is not None:
         counters["seconds"] = time.perf_counter() - wall
+    stop = physical_stop(branch.stop, prob.frequency_and_torque, prob.parameter)
     return GearBranch(model.case.name, prob.parameter, prob.period_k, fT[:, 0], fT[:, 1], rms,
                       np.asarray(stable, dtype=bool), srad, np.asarray(branch.u) * prob.scale,
-                      sps, branch.status, branch.stop_reason, counters, branch)
+                      sps, branch.status, describe_stop(stop), counters, branch, stop)

@@ -296,7 +296,9 @@ class OrbitProblem:
                   f"p = {self.physical(c.p):.10g} and {self.physical(c.p_past):.10g} (half-period "
                   f"defect {c.defect:.3g} s and reversing): the branch ends at a period doubling "
                   f"of a period-{k2} branch after {branch.n_steps} steps")
-        return dataclasses.replace(branch, status="completed", stop_reason=reason)
+        return dataclasses.replace(branch, status="completed", stop_reason=reason,
+                                   stop={"kind": "collapsed", "steps": int(branch.n_steps),
+                                         "p": float(c.p), "detail": reason})
 
     def cost(self) -> dict:
         """Flow-map counters (``flow_seconds``: time inside the flow map) plus the monitor's."""

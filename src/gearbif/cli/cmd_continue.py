@@ -38,6 +38,8 @@ from gearbif.cli.outputs import check_output_file
 from gearbif.model.case import CaseError
 
 MAIN_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
+FLAGS = {"max_steps": "--max-steps"}
+"""The options a stop reason may tell the user to change, as this command's flags."""
 MAX_PERIOD = 1000
 """Largest --period: every Newton step of the shooting integrates K mesh periods (and the
 integrator stops at 100000 contact events), so far longer orbits cannot be computed."""
@@ -161,7 +163,8 @@ def payload(args, model, branch, diagram=None) -> dict:
     out = {"format": CONTINUATION_FORMAT, "case": model.case.name,
            "case_toml": dumps_case(model.case), "command_line": list(sys.argv),
            "gearbif_version": __version__, "options": options, "status": branch.status,
-           "stop_reason": branch.stop_reason, "period": branch.period_k,
+           "stop_reason": branch.stop_message(FLAGS), "stop": branch.stop,
+           "period": branch.period_k,
            "special_points": main, "other_special_points": other,
            "folds_hz": [sp.mesh_frequency_hz for sp in branch.specials("fold")
                         if not sp.degenerate],
@@ -174,9 +177,11 @@ def payload(args, model, branch, diagram=None) -> dict:
     if diagram is not None:
         d = diagram.to_dict()
         out["diagram"] = {"status": d["status"], "failures": d["failures"],
-                          "branches": [{k: b[k] for k in ("id", "label", "parent", "parent_node",
-                                                          "period", "status", "stop_reason",
-                                                          "branch")} for b in d["branches"]],
+                          "branches": [{**{k: b[k] for k in ("id", "label", "parent",
+                                                             "parent_node", "period", "status",
+                                                             "branch")},
+                                        "stop_reason": br.stop_message(FLAGS)}
+                                       for b, br in zip(d["branches"], diagram.branches)],
                           "edges": d["edges"],
                           "counters": {"seconds": d["counters"].get("seconds", 0.0),
                                        "points": d["counters"].get("points", 0)}}
@@ -273,7 +278,7 @@ def run(args: argparse.Namespace) -> int:
     sys.stdout.write(dumps_json(data) if args.json else _report(data) + "\n")
     if branch.status not in ("completed", "bound", "max_steps"):
         raise FailedRunError(f"continue: the branch ended with status {branch.status}: "
-                             f"{branch.stop_reason}")
+                             f"{branch.stop_message(FLAGS)}")
     return 0
 
 

@@ -30,6 +30,11 @@ __all__ = ["SpecialPoint", "Branch", "BRANCH_STATUSES", "to_jsonable", "from_jso
 
 BRANCH_STATUSES = ("completed", "max_steps", "bound", "corrector_failed", "error")
 
+STOP_KINDS = ("max_steps", "bound", "bound_not_converged", "bound_tangent_failed",
+              "corrector_failed", "initial_not_converged", "initial_tangent_failed", "loop",
+              "progress_stop", "callback_error", "internal_error")
+"""``Branch.stop["kind"]``: why the engine stopped (layers above may add their own)."""
+
 
 # ---------------------------------------------------------------- JSON helpers
 def _encode_float(x: float) -> float | str:
@@ -209,7 +214,15 @@ class Branch:
     status : str
         One of ``BRANCH_STATUSES``.
     stop_reason : str
-        Human-readable reason the run ended.
+        Human-readable reason the run ended (in the engine's terms: p, options).
+    stop : dict
+        The same, machine-readable, for layers that know what p means:
+        ``kind`` (:data:`STOP_KINDS`), ``steps`` (accepted steps), ``p``
+        (parameter of the last point, None before the first), ``detail``
+        (e.g. Newton's reason), and by kind ``option``/``value`` (the limiting
+        option: ``max_steps``, ``ds_min``), ``bound`` (``"p_min"``/``"p_max"``)
+        with its ``value``, ``state`` (the problem's description of the last
+        point).
     n_residual_evals, n_jacobian_evals, n_monitor_evals : int
         Calls of the user functions (finite differences included in residual).
     n_steps : int
@@ -230,6 +243,7 @@ class Branch:
     special_points: tuple[SpecialPoint, ...]
     status: str
     stop_reason: str
+    stop: dict = field(default_factory=dict)
     n_residual_evals: int = 0
     n_jacobian_evals: int = 0
     n_monitor_evals: int = 0
@@ -279,6 +293,7 @@ class Branch:
             "special_points": [sp.to_dict() for sp in self.special_points],
             "status": self.status,
             "stop_reason": self.stop_reason,
+            "stop": to_jsonable(dict(self.stop)),
             "n_residual_evals": int(self.n_residual_evals),
             "n_jacobian_evals": int(self.n_jacobian_evals),
             "n_monitor_evals": int(self.n_monitor_evals),
@@ -305,6 +320,7 @@ class Branch:
             special_points=tuple(SpecialPoint.from_dict(s) for s in d["special_points"]),
             status=str(d["status"]),
             stop_reason=str(d["stop_reason"]),
+            stop=dict(from_jsonable(d.get("stop", {}))),
             n_residual_evals=int(d["n_residual_evals"]),
             n_jacobian_evals=int(d["n_jacobian_evals"]),
             n_monitor_evals=int(d["n_monitor_evals"]),

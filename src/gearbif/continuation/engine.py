@@ -200,10 +200,6 @@ class _Run:
     def _tangent(self, u: np.ndarray, p: float, reference: np.ndarray | None) -> np.ndarray:
         return branch_tangent(self.problem, u, p, self.opt.theta, reference, self.counter)
 
-    def _where(self, point: _Point) -> str:
-        text = self.problem.describe_point(point.u, point.p)
-        return f"; state: {text}" if text else ""
-
     def _make_point(self, u: np.ndarray, p: float, tangent: np.ndarray | None,
                     iterations: int, ds: float) -> _Point:
         """Evaluate monitor and test functions at a corrected point."""
@@ -229,25 +225,39 @@ class _Run:
         self.n = u0.size
         self.w = arclength_weights(self.n, self.opt.theta)
         try:
-            status, reason = self._run(u0, p0, tangent)
+            status, reason, stop = self._run(u0, p0, tangent)
         except _CallbackError as exc:
-            status, reason = "error", str(exc)
+            status, reason, stop = "error", str(exc), self._stop("callback_error", str(exc))
         except Exception as exc:  # safety net: never raise mid-branch
-            status, reason = "error", f"internal error {type(exc).__name__}: {exc}"
-        return self._build(status, reason)
+            text = f"internal error {type(exc).__name__}: {exc}"
+            status, reason, stop = "error", text, self._stop("internal_error", text)
+        return self._build(status, reason, stop)
 
-    def _run(self, u0: np.ndarray, p0: float, tangent: np.ndarray | None) -> tuple[str, str]:
+    def _stop(self, kind: str, detail: str = "", **info) -> dict:
+        """The machine-readable stop record (see :class:`~gearbif.continuation.branch.Branch`)."""
+        point = self.points[-1] if self.points else None
+        return {"kind": kind, "steps": int(self.n_steps),
+                "p": None if point is None else float(point.p), "detail": detail, **info}
+
+    def _run(self, u0: np.ndarray, p0: float,
+             tangent: np.ndarray | None) -> tuple[str, str, dict]:
         opt, prob = self.opt, self.problem
         res = self._count(newton_fixed_parameter(prob, u0, p0, tol=opt.newton_tol,
                                                  max_iter=opt.newton_max_iter))
         if not res.converged:
             text = prob.describe_point(res.u, p0)
-            return "corrector_failed", (f"initial point not converged at p={p0:.10g}: {res.reason}"
-                                        + (f"; state: {text}" if text else ""))
+            return ("corrector_failed",
+                    f"initial point not converged at p={p0:.10g}: {res.reason}"
+                    + (f"; state: {text}" if text else ""),
+                    {"kind": "initial_not_converged", "steps": 0, "p": float(p0),
+                     "detail": res.reason, "state": text})
         try:
             t0 = self._tangent(res.u, p0, tangent)
         except Exception as exc:
-            return "error", f"tangent at the initial point failed: {type(exc).__name__}: {exc}"
+            detail = f"{type(exc).__name__}: {exc}"
+            return ("error", f"tangent at the initial point failed: {detail}",
+                    {"kind": "initial_tangent_failed", "steps": 0, "p": float(p0),
+                     "detail": detail})
         if tangent is None and t0[-1] * opt.direction < 0:
             t0 = -t0
         self.points.append(self._make_point(res.u, p0, t0, res.iterations, 0.0))
@@ -257,8 +267,11 @@ class _Run:
         while True:
             if self.n_steps >= opt.max_steps:
                 cur = self.points[-1]
-                return "max_steps", (f"reached max_steps={opt.max_steps} at p={cur.p:.10g}"
-                                     + self._where(cur))
+                state = self.problem.describe_point(cur.u, cur.p)
+                return ("max_steps", (f"reached max_steps={opt.max_steps} at p={cur.p:.10g}"
+                                      + (f"; state: {state}" if state else "")),
+                        self._stop("max_steps", option="max_steps", value=opt.max_steps,
+                                   state=state))
             cur = self.points[-1]
             if opt.predictor == "secant" and len(self.points) >= 2:
                 chord = cur.x - self.points[-2].x
@@ -272,9 +285,12 @@ class _Run:
                     break
                 self.n_rejected += 1
                 if ds <= opt.ds_min * (1.0 + 1e-12):
-                    return "corrector_failed", (
+                    state = self.problem.describe_point(cur.u, cur.p)
+                    return ("corrector_failed", (
                         f"corrector failed at ds_min={opt.ds_min:.3g} after {self.n_steps} steps, "
-                        f"last point p={cur.p:.10g}: {why}" + self._where(cur))
+                        f"last point p={cur.p:.10g}: {why}" + (f"; state: {state}" if state else "")),
+                        self._stop("corrector_failed", why, option="ds_min", value=opt.ds_min,
+                                   state=state))
                 ds = max(ds * opt.shrink_factor, opt.ds_min)
             u_new, p_new, t_new, iters = trial
             # --- parameter bounds
@@ -283,19 +299,25 @@ class _Run:
                 bound = prob.p_max if p_new > prob.p_max else prob.p_min
                 name = "p_max" if bound == prob.p_max else "p_min"
                 if cur.p == bound:
-                    return "bound", f"reached {name}={bound:.10g} after {self.n_steps} steps"
+                    return ("bound", f"reached {name}={bound:.10g} after {self.n_steps} steps",
+                            self._stop("bound", bound=name, value=float(bound)))
                 lam = (bound - cur.p) / (p_new - cur.p)
                 guess = cur.u + lam * (u_new - cur.u)
                 res = self._count(newton_fixed_parameter(prob, guess, bound, tol=opt.newton_tol,
                                                          max_iter=opt.newton_max_iter))
                 if not res.converged:
-                    return "bound", (f"step crossed {name}={bound:.10g} but the point on the "
-                                     f"bound did not converge ({res.reason}); last point "
-                                     f"p={cur.p:.10g}")
+                    return ("bound", (f"step crossed {name}={bound:.10g} but the point on the "
+                                      f"bound did not converge ({res.reason}); last point "
+                                      f"p={cur.p:.10g}"),
+                            self._stop("bound_not_converged", res.reason, bound=name,
+                                       value=float(bound)))
                 try:
                     t_new = self._tangent(res.u, bound, cur.tangent)
                 except Exception as exc:
-                    return "error", f"tangent on the bound failed: {type(exc).__name__}: {exc}"
+                    detail = f"{type(exc).__name__}: {exc}"
+                    return ("error", f"tangent on the bound failed: {detail}",
+                            self._stop("bound_tangent_failed", detail, bound=name,
+                                       value=float(bound)))
                 u_new, p_new, iters, hit = res.u, bound, res.iterations, name
             step = weighted_norm(np.concatenate([u_new, [p_new]]) - cur.x, self.w)
             new = self._make_point(u_new, p_new, t_new, iters, step)
@@ -306,14 +328,17 @@ class _Run:
                 try:
                     keep_going = self.progress(self.n_steps, new.u, new.p, step)
                 except Exception as exc:
-                    return "error", f"progress callback raised {type(exc).__name__}: {exc}"
+                    detail = f"progress callback raised {type(exc).__name__}: {exc}"
+                    return "error", detail, self._stop("callback_error", detail)
                 if keep_going is False:
-                    return "completed", f"stopped by the progress callback at p={new.p:.10g}"
+                    return ("completed", f"stopped by the progress callback at p={new.p:.10g}",
+                            self._stop("progress_stop"))
             if hit is not None:
-                return "bound", f"reached {hit}={p_new:.10g} after {self.n_steps} steps"
+                return ("bound", f"reached {hit}={p_new:.10g} after {self.n_steps} steps",
+                        self._stop("bound", bound=hit, value=float(p_new)))
             if opt.detect_loop and self._closed_loop(cur, new):
-                return "completed", (f"branch closed into a loop (returned to the start point) "
-                                     f"after {self.n_steps} steps")
+                return ("completed", (f"branch closed into a loop (returned to the start point) "
+                                      f"after {self.n_steps} steps"), self._stop("loop"))
             if iters < opt.target_newton_iterations:
                 ds = min(ds * opt.grow_factor, opt.ds_max)
             elif iters > opt.target_newton_iterations:
@@ -450,7 +475,7 @@ class _Run:
                             located=bool(located), data=data)
 
     # ------------------------------------------------------------ result
-    def _build(self, status: str, reason: str) -> Branch:
+    def _build(self, status: str, reason: str, stop: dict) -> Branch:
         pts = self.points
         m, n = len(pts), self.n
         names = self.problem.test_names
@@ -480,6 +505,7 @@ class _Run:
             special_points=tuple(self.specials),
             status=status,
             stop_reason=reason,
+            stop=stop,
             n_residual_evals=self.counter.residual,
             n_jacobian_evals=self.counter.jacobian,
             n_monitor_evals=self.counter.monitor,
