@@ -69,12 +69,16 @@ def test_simulate_out_and_plots(capsys, tmp_path):
     status, out, _ = run_main(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT,
                               "--out", str(npz), "--plot", str(png))
     assert status == 0 and "RMS" in out
+    assert out.splitlines()[-1] == f"written: {npz}, {png}"
     r = load_result(npz)
     assert loads_case(read_metadata(npz)["case_toml"]) == load_case(CASE)
     assert r.mesh_frequency_hz == 1800.0 and png.stat().st_size > 10_000
     assert run_main(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT, "--out", str(js),
                     "--plot", str(folder))[0] == 0
     assert json.loads(js.read_text())["rms"] == r.rms()
+    status, out, _ = run_main(capsys, "simulate", CASE, "--mesh-frequency", "1800", *SHORT,
+                              "--out", str(js), "--json")
+    assert status == 0 and json.loads(out)["written"] == [str(js)]
     assert sorted(os.listdir(folder)) == ["overview.png", "phase_portrait.png", "poincare.png",
                                           "spectrum.png", "time_history.png"]
 
@@ -131,6 +135,7 @@ def test_failed_simulation_reports_writes_nothing_and_exits_3(capsys, tmp_path):
                                 "--max-steps", str(limit), "--out", str(js), "--json")
     assert status == 3 and err.count("\n") == 1 and "not written" not in err
     data = json.loads(out)
+    assert data.pop("written") == [str(js)]            # it says where it wrote
     assert data == json.loads(js.read_text())         # the summary records the failure
     assert data["status"].startswith("maximum number of steps reached at t = ")
     assert data["rms"] is None and data["contact_fractions"] is None

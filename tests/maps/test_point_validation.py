@@ -175,7 +175,7 @@ def test_refused_map_leaves_no_store_and_the_corrected_command_runs(tmp_path, cl
     """--torque 5000 lies beyond the stiffness table: refused before manifest.json is written."""
     out = tmp_path / "m"
     common = ["map", "example-load-dependent", "--mesh-frequency", "1500:1600:2", "--out", str(out),
-              "--transient", "2", "--periods", "3", "--lyapunov-periods", "0", "--workers", "0",
+              "--transient", "2", "--periods", "3", "--lyapunov-periods", "0", "--workers", "1",
               "--no-progress"]
     status, _, err = cli.run(*common, "--torque", "5000")
     assert status == 2 and err.count("\n") == 1
@@ -190,7 +190,7 @@ def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, cli):
     out = tmp_path / "m"
     out.mkdir()
     status, _, err = cli.run("map", "example-load-dependent", "--mesh-frequency", "1500",
-                         "--torque", "100:1000:2", "--out", str(out), "--workers", "0")
+                         "--torque", "100:1000:2", "--out", str(out), "--workers", "1")
     assert status == 2 and "torque 100 N·m outside the table range" in err
     assert list(out.iterdir()) == []
 

@@ -182,7 +182,7 @@ def test_killed_cli_run_resumes_without_recomputing(reference, tmp_path, capsys,
     # what a crash mid-write would also leave: a partial temporary file
     (d / "points" / f".{point_filename(1, 'down', 0)}.x1y2z3.tmp").write_bytes(b'{"torque_ind')
 
-    status = cli_main.main(["map", "--out", str(d), "--resume", "--json", "--workers", "0",
+    status = cli_main.main(["map", "--out", str(d), "--resume", "--json", "--workers", "1",
                             "--no-progress"])
     out, _ = capsys.readouterr()
     assert status == 0

@@ -235,13 +235,16 @@ def test_parse_range_errors_are_one_line(text, fragment):
     assert "\n" not in msg and msg.startswith("--mesh-frequency:") and fragment in msg
 
 
-def test_frequencies_must_be_positive_torques_may_not(case):
+def test_frequencies_must_be_positive_torques_not_negative(case):
     with pytest.raises(CaseError, match="positive"):
         MapGrid.from_specs(case, mesh_frequency="0:1000:3", torque="1130")
     with pytest.raises(CaseError, match="positive"):
         MapGrid.from_specs(case, rpm="-100:100:3", torque="1130")
-    g = MapGrid.from_specs(case, mesh_frequency="1000", torque="-500:500:3")
-    assert g.torque == (-500.0, 0.0, 500.0) and g.shape == (3, 1) and g.size == 6
+    g = MapGrid.from_specs(case, mesh_frequency="1000", torque="0:1000:3")
+    assert g.torque == (0.0, 500.0, 1000.0) and g.shape == (3, 1) and g.size == 6
+    with pytest.raises(CaseError, match=r"^--torque: must be >= 0 N m, got -500 \(reverse drive "
+                                        r"is not supported"):
+        MapGrid.from_specs(case, mesh_frequency="1000", torque="-500:500:3")
 
 
 def test_rpm_to_mesh_frequency_through_the_tooth_numbers(case):

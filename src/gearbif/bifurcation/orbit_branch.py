@@ -215,8 +215,11 @@ class GearBranch:
     stop: dict = field(default_factory=dict)
 
     def stop_message(self, names: dict | None = None) -> str:
-        """:attr:`stop_reason` with the options named as the caller calls them (``names``:
-        e.g. ``{"max_steps": "--max-steps"}``, see :func:`~gearbif.bifurcation.stops.describe_stop`)."""
+        """:attr:`stop_reason` with the options named as the caller calls them.
+
+        ``names``: e.g. ``{"max_steps": "--max-steps"}``
+        (:func:`~gearbif.bifurcation.stops.describe_stop`).
+        """
         return describe_stop(self.stop, names) if self.stop else self.stop_reason
 
     @property

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 
-from gearbif.cli.cmd_simulate import (add_integration_options, check_coordinate_option,
-                                      options_from, positive_frequency)
+from gearbif.cli.cmd_simulate import (RTOL_HELP, TORQUE_HELP, add_integration_options,
+                                      check_coordinate_option, options_from, positive_frequency)
 from gearbif.integrate.result import FailedRunError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
@@ -24,10 +23,12 @@ def register(subparsers) -> None:
                     "imbalance, and classify the regime: periodic (with its period), "
                     "quasiperiodic, chaotic or not_settled.")
     p.add_argument("case", metavar="CASE", help=_CASE_HELP)
-    p.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ")
+    p.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
+                   help="mesh frequency f_m [Hz]")
     add_integration_options(p, transient=950, periods=100)
     p.add_argument("--lyapunov-periods", type=int, default=200, metavar="N",
-                   help="mesh periods averaged for the largest exponent (default 200; 0: skip)")
+                   help="mesh periods averaged for the largest exponent (default %(default)s; "
+                        "0: skip)")
     p.add_argument("--json", action="store_true", help="print the record as JSON")
     p.add_argument("--plot", metavar="DIR",
                    help="folder for time history, spectrum, phase portrait, Poincare section "
@@ -39,15 +40,18 @@ def register(subparsers) -> None:
         description="Benettin/QR Lyapunov exponents [1/s] of the steady state (contact events "
                     "and saltation handled as in simulation).")
     q.add_argument("case", metavar="CASE", help=_CASE_HELP)
-    q.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ")
-    q.add_argument("--torque", type=float, metavar="NM")
+    q.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
+                   help="mesh frequency f_m [Hz]")
+    q.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
     q.add_argument("--exponents", type=int, default=None, metavar="M",
-                   help="number of exponents (default: all 2n)")
-    q.add_argument("--transient", type=int, default=500, metavar="N")
+                   help="number of exponents computed (default: all 2n, n the free coordinates)")
+    q.add_argument("--transient", type=int, default=500, metavar="N",
+                   help="mesh periods integrated and discarded before the averaging "
+                        "(default %(default)s)")
     q.add_argument("--periods", type=int, default=200, metavar="N",
-                   help="averaged mesh periods (default 200)")
-    q.add_argument("--rtol", type=float, default=1e-8, metavar="X")
-    q.add_argument("--json", action="store_true")
+                   help="mesh periods averaged (default %(default)s)")
+    q.add_argument("--rtol", type=float, default=1e-8, metavar="X", help=RTOL_HELP)
+    q.add_argument("--json", action="store_true", help="print the exponents as JSON")
     q.set_defaults(handler=run_lyapunov)
 
 
@@ -123,15 +127,15 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     from gearbif.model.case import CaseError
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
+    from gearbif.model.limits import check_rtol, check_torque
 
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     _check_count("--exponents", args.exponents, 1)
     _check_count("--transient", args.transient, 0)
     _check_count("--periods", args.periods, 1)
-    if not 0 < args.rtol < 1:
-        raise CaseError(f"--rtol: must be in (0, 1), got {args.rtol:g}")
-    if args.torque is not None and not math.isfinite(args.torque):
-        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    check_rtol(args.rtol, "--rtol")
+    if args.torque is not None:
+        check_torque(args.torque, "--torque")
     model = build_model(load_case(args.case))
     if args.exponents is not None and args.exponents > 2 * model.n:
         raise CaseError(f"--exponents: at most {2 * model.n} for this case (2 x free coordinates)")
@@ -142,11 +146,15 @@ def run_lyapunov(args: argparse.Namespace) -> int:
            "status": res.status, "exponents": [float(x) for x in res.exponents],
            "errors": [float(x) for x in res.error],
            "exponents_per_period": [float(x) / f for x in res.exponents],
-           "unit": "1/s", "periods": args.periods, "counters": res.counters}
+           "unit": "1/s", "periods": args.periods, "transient_periods": args.transient,
+           "counters": res.counters}
     if args.json:
         sys.stdout.write(dumps_json(rec))
     else:
-        sys.stdout.write(f"case {rec['case']}: f_m = {f:g} Hz, status {res.status}\n" + "\n".join(
+        sys.stdout.write(
+            f"case {rec['case']}: f_m = {f:g} Hz, T = {rec['torque']:g} N m, status {res.status}\n"
+            f"averaged over {args.periods} mesh periods ({args.periods / f:.4g} s) after "
+            f"{args.transient} transient periods\n" + "\n".join(
             f"  lambda_{i + 1} = {x:+.5g} 1/s  (+- {e:.2g})" for i, (x, e) in
             enumerate(zip(rec["exponents"], rec["errors"]))) + "\n")
     if not res.success:

@@ -32,10 +32,11 @@ import argparse
 import math
 import sys
 
-from gearbif.cli.cmd_simulate import _CASE_HELP, positive_frequency
+from gearbif.cli.cmd_simulate import _CASE_HELP, TORQUE_HELP, positive_frequency
 from gearbif.integrate.result import FailedRunError
 from gearbif.cli.outputs import check_output_file
 from gearbif.model.case import CaseError
+from gearbif.model.limits import check_torque
 
 MAIN_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
 FLAGS = {"max_steps": "--max-steps"}
@@ -59,20 +60,24 @@ def register(subparsers) -> None:
                         help="start mesh frequency [Hz]")
     parser.add_argument("--to", dest="f_to", type=float, required=True, metavar="HZ",
                         help="end of the range [Hz] (may be below --from)")
-    parser.add_argument("--torque", type=float, metavar="NM",
-                        help="sun torque [N m] (default: the case's)")
+    parser.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
     parser.add_argument("--period", type=int, default=1, metavar="K",
-                        help="period of the orbits in mesh periods (default 1)")
+                        help="period K of the orbits, in mesh periods (default %(default)s)")
     parser.add_argument("--max-steps", type=int, default=400, metavar="N",
-                        help="continuation steps per branch (default 400)")
+                        help="continuation steps per branch (default %(default)s); a branch "
+                             "that reaches it stops with status max_steps")
     parser.add_argument("--ds-max", type=float, default=0.05, metavar="X",
-                        help="largest step (scaled arclength, default 0.05)")
+                        help="largest continuation step, dimensionless: scaled arclength with "
+                             "the state in static deflections and the frequency relative to "
+                             "--from (default %(default)s)")
     parser.add_argument("--rtol", type=float, default=1e-9, metavar="X",
-                        help="relative tolerance of the shooting integrations (default 1e-9)")
+                        help="relative tolerance of the shooting integrations, dimensionless "
+                             "(default %(default)g)")
     parser.add_argument("--diagram", action="store_true",
                         help="switch to the period-2K branches at period doublings")
     parser.add_argument("--max-depth", type=int, default=2, metavar="D",
-                        help="with --diagram: switching depth (default 2: up to period 4K)")
+                        help="with --diagram: period doublings switched in succession "
+                             "(default %(default)s: up to period 4K)")
     parser.add_argument("--graph", metavar="FILE",
                         help="write the bifurcation graph: FILE.graphml (GraphML) or FILE.json")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -84,9 +89,10 @@ def register(subparsers) -> None:
                         help="with --plot: run an up and a down sweep and draw them "
                              "under the branches")
     parser.add_argument("--sweep-points", type=int, default=31, metavar="N",
-                        help="grid points of --overlay-sweep (default 31)")
+                        help="grid points (mesh frequencies) of --overlay-sweep "
+                             "(default %(default)s)")
     parser.add_argument("--sweep-transient", type=int, default=300, metavar="N",
-                        help="transient mesh periods per sweep point (default 300)")
+                        help="transient mesh periods per sweep point (default %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
@@ -96,8 +102,8 @@ def _check(args: argparse.Namespace) -> None:
     positive_frequency("--to", args.f_to)
     if args.f_from == args.f_to:
         raise CaseError(f"--to: must differ from --from, got {args.f_to:g} twice")
-    if args.torque is not None and not math.isfinite(args.torque):
-        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    if args.torque is not None:
+        check_torque(args.torque, "--torque")
     if args.period > MAX_PERIOD:
         raise CaseError(f"--period: must be at most {MAX_PERIOD} mesh periods (each shooting step "
                         f"integrates K periods), got {args.period}")
@@ -201,7 +207,7 @@ def _report(data: dict) -> str:
                   key=lambda r: (r["branch"], r["index"]))
     if rows:
         lines.append(f"{'branch':>6} {'period':>6} {'kind':<16} {'f_m [Hz]':>12} "
-                     f"{'RMS [um]':>9}  mesh")
+                     f"{'RMS [µm]':>9}  mesh")
     for r in rows:
         rms = f"{r['rms'] * 1e6:9.3f}" if r["rms"] is not None else f"{'n/a':>9}"
         mesh = ""

@@ -7,14 +7,19 @@ import json
 import sys
 from pathlib import Path
 
+from gearbif.cli.cmd_simulate import WORKERS_HELP
+
 _EPILOG = """\
 examples:
   gearbif map masoumi2015-rotational --mesh-frequency 1000:4000:61 --torque 500:1500:5 --out m1
-  gearbif map masoumi2015-rotational --rpm 500:3000:51 --torque 1130 --out m2 --workers 8
+  gearbif map masoumi2015-rotational --rpm 500:3000:51 --torque 1130 --out m2 --workers 2
   gearbif map --out m1 --resume              # continue an interrupted map (case, grid from m1)
   gearbif map --out m1 --resume --json       # print a finished map without recomputing
   gearbif map CASE ... --scheduler tcp://host:8786   # run the points on a Dask cluster
-Ranges are A:B:N (N values from A to B inclusive) or one number."""
+Ranges are A:B:N (N values from A to B inclusive) or one number. Torques must be
+>= 0: reverse drive (a negative sun torque) is not supported. The defaults of
+--transient, --periods, --samples-per-period, --rtol and --lyapunov-periods are
+those of gearbif.maps.MapOptions (with --resume: the stored map's)."""
 
 
 def register(subparsers) -> None:
@@ -27,16 +32,20 @@ def register(subparsers) -> None:
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("case", metavar="CASE", nargs="?",
                         help="a built-in case name or a TOML case file (optional with --resume)")
-    parser.add_argument("--mesh-frequency", metavar="A:B:N", help="mesh frequencies [Hz]")
+    parser.add_argument("--mesh-frequency", metavar="A:B:N",
+                        help="mesh frequencies [Hz], A:B:N or one value, each > 0")
     parser.add_argument("--rpm", metavar="A:B:N",
-                       help="sun speeds [rpm], f_m = rpm/60 z_s z_r/(z_s+z_r) (needs tooth numbers)")
+                        help="sun speeds [rpm], A:B:N or one value: f_m = rpm/60 z_s z_r/(z_s+z_r) "
+                             "(needs the tooth counts of the case)")
     parser.add_argument("--torque", metavar="A:B:N",
-                        help="sun torques [N m] (negative values: --torque=-500:500:3)")
+                        help="sun torques [N m], A:B:N or one value, each >= 0 (reverse drive "
+                             "is not supported)")
     parser.add_argument("--out", metavar="DIR", help="store directory (required)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the map in DIR (CASE and ranges default to the stored ones)")
     parser.add_argument("--workers", metavar="N", type=int, default=None,
-                        help="local worker processes (default: all cores; 0: in this process)")
+                        help=WORKERS_HELP + "; the parallel tasks are the chains of one torque "
+                             "and direction (2 per torque)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (needs gearbif[dask])")
     parser.add_argument("--transient", metavar="N", type=int, default=None,
@@ -46,7 +55,7 @@ def register(subparsers) -> None:
     parser.add_argument("--samples-per-period", metavar="N", type=int, default=None,
                         help="samples per mesh period (default 100)")
     parser.add_argument("--rtol", metavar="X", type=float, default=None,
-                        help="integrator relative tolerance (default 1e-8)")
+                        help="relative tolerance of the integrator, dimensionless (default 1e-8)")
     parser.add_argument("--lyapunov-periods", metavar="N", type=int, default=None,
                         help="mesh periods for the largest Lyapunov exponent (default 100; 0: off)")
     parser.add_argument("--no-torque-scaling", action="store_true",
@@ -142,7 +151,9 @@ def _summary(result) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from gearbif.maps.runner import compute_map
+    from gearbif.sweeps.workers import check_workers
 
+    check_workers(args.workers, "--workers")
     case, grid, options = _inputs(args)
     result = compute_map(case, grid, options, args.out, resume=args.resume, workers=args.workers,
                          scheduler=args.scheduler, progress=not args.no_progress)

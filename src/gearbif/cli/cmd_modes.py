@@ -38,7 +38,7 @@ def register(subparsers) -> None:
     parser.add_argument("--plot", metavar="FILE.png",
                         help="also write a plot of the lowest mode shapes (paper Fig. 6 style)")
     parser.add_argument("--count", type=int, default=6, metavar="K",
-                        help="number of mode shapes in --plot (default 6)")
+                        help="number of mode shapes in --plot (default %(default)s)")
     parser.set_defaults(handler=run)
 
 

@@ -24,7 +24,7 @@ def register(subparsers) -> None:
                         help="report file (default report.html; the JSON goes beside it)")
     parser.add_argument("--format", dest="fmt", choices=("html", "md"), default=None,
                         help="html (default, or from a .md --out) or md")
-    parser.add_argument("--title", default=None, help="report title")
+    parser.add_argument("--title", default=None, help="report title (default: 'gearbif report: CASE')")
     parser.set_defaults(handler=run)
 
 

@@ -3,7 +3,9 @@
 Prints a summary (or ``--json``), optionally saves the result (``--out``:
 ``.json`` for the summary, anything else the NPZ result file of
 docs/FILE_FORMAT.md) and plots (``--plot``: a ``.png`` file for the 2x2
-overview, otherwise a folder that receives one PNG per plot).
+overview, otherwise a folder that receives one PNG per plot), and says what it
+wrote: a last line ``written: FILE, ...``, or with ``--json`` the key
+``written`` (the list of files) of the printed object.
 
 A simulation that fails (``--max-steps`` reached, step too small, diverged)
 prints its summary with the status, writes the JSON summary if asked (it
@@ -20,34 +22,37 @@ import sys
 
 from gearbif.integrate.result import FailedRunError, SimulationOptions
 from gearbif.model.case import CaseError
-from gearbif.model.limits import check_rtol
+from gearbif.model.limits import check_rtol, check_torque
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
+TORQUE_HELP = "sun torque [N m], >= 0 (default: the case's load.sun_torque)"
+RTOL_HELP = "relative tolerance of the integrator, dimensionless (default %(default)g)"
+WORKERS_HELP = ("processes computing at once (default: the cores available; 1: in this process, "
+                "no worker processes)")
 METHODS = ("dop853", "dp5", "Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
 
 
 def add_integration_options(parser: argparse.ArgumentParser, transient: int, periods: int) -> None:
     """Options shared by ``simulate`` and ``sweep``: load, integration, coordinate."""
-    parser.add_argument("--torque", type=float, metavar="NM",
-                        help="sun torque [N m] (default: the case's)")
+    parser.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
     parser.add_argument("--transient", type=int, default=transient, metavar="N",
-                        help=f"mesh periods integrated and discarded first (default {transient})")
+                        help="mesh periods integrated and discarded first (default %(default)s)")
     parser.add_argument("--periods", type=int, default=periods, metavar="N",
-                        help=f"mesh periods recorded (default {periods})")
+                        help="mesh periods recorded (default %(default)s)")
     parser.add_argument("--samples-per-period", type=int, default=100, metavar="N",
-                        help="output samples per mesh period (default 100)")
-    parser.add_argument("--rtol", type=float, default=1e-8, metavar="X",
-                        help="relative tolerance (default 1e-8)")
-    default_steps = SimulationOptions().max_steps
-    parser.add_argument("--max-steps", type=int, default=default_steps, metavar="N",
-                        help=f"step limit of each simulation, transient included (default "
-                             f"{default_steps}); a run that reaches it fails (exit status 3)")
+                        help="output samples per mesh period (default %(default)s)")
+    parser.add_argument("--rtol", type=float, default=1e-8, metavar="X", help=RTOL_HELP)
+    parser.add_argument("--max-steps", type=int, default=SimulationOptions().max_steps,
+                        metavar="N",
+                        help="integration steps allowed per simulation, transient included "
+                             "(default %(default)s); a run that reaches it fails (exit status 3)")
     parser.add_argument("--method", default="dop853", choices=METHODS, metavar="METHOD",
                         help="integrator: dop853 (default) or dp5 (numba, located contact "
                              f"events) or a scipy method ({', '.join(METHODS[2:])})")
     parser.add_argument("--coordinate", default="sun.u", metavar="NAME",
-                        help="recorded coordinate (default sun.u = sun rotation x base radius [m]; "
-                             "e.g. planet1.u, sun.x, sun.theta, mesh:sun-planet1, force:ring-planet2)")
+                        help="recorded coordinate (default %(default)s = sun rotation x base "
+                             "radius [m]; e.g. planet1.u, sun.x [m], sun.theta [rad], "
+                             "mesh:sun-planet1 [m], force:ring-planet2 [N])")
 
 
 def options_from(args: argparse.Namespace) -> SimulationOptions:
@@ -58,8 +63,8 @@ def options_from(args: argparse.Namespace) -> SimulationOptions:
         if value < least:
             raise CaseError(f"{flag}: must be an integer >= {least}, got {value}")
     check_rtol(args.rtol, "--rtol")
-    if args.torque is not None and not math.isfinite(args.torque):
-        raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
+    if args.torque is not None:
+        check_torque(args.torque, "--torque")
     return SimulationOptions(transient_periods=args.transient, periods=args.periods,
                              samples_per_period=args.samples_per_period, rtol=args.rtol,
                              method=args.method, max_steps=args.max_steps)
@@ -187,14 +192,21 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(model, f, torque=args.torque, options=opts)
     s = simulation_summary(result, args.coordinate)
     json_out = bool(args.out) and args.out.lower().endswith(".json")
+    written = []
     if json_out:
         save_json(s, args.out)
+        written.append(args.out)
     if result.success:
         if args.out and not json_out:
             save_result(result, args.out, case=case, command_line=list(sys.argv))
+            written.append(args.out)
         if args.plot:
-            save_plots(result, args.plot, args.coordinate)
-    sys.stdout.write(dumps_json(s) if args.json else _report(s) + "\n")
+            written += save_plots(result, args.plot, args.coordinate)
+    if args.json:
+        sys.stdout.write(dumps_json({**s, "written": written}))
+    else:
+        sys.stdout.write(_report(s) + "\n"
+                         + (f"written: {', '.join(written)}\n" if written else ""))
     if not result.success:
         skipped = [p for p in (None if json_out else args.out, args.plot) if p]
         raise FailedRunError(f"simulation: {result.status}"

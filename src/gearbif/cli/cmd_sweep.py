@@ -4,8 +4,9 @@ Every point continues from the final state of the previous one (jumps and
 hysteresis show up as differences between ``--direction up`` and ``down``).
 Prints a table (or ``--json``), saves (``--out``: ``.json`` summary or NPZ
 result file) and plots (``--plot FILE.png``: RMS curve above the bifurcation
-diagram). ``--workers`` runs the up and down branches of ``both`` in parallel
-processes; ``--checkpoint FILE`` makes a long sweep resumable. Failed points
+diagram). ``--workers N`` (as for ``gearbif map``: processes computing at
+once, 1 in this process) runs the up and down branches of ``both`` in
+parallel; ``--checkpoint FILE`` makes a long sweep resumable. Failed points
 are recorded as failed (status, no numbers) and the sweep goes on; a sweep
 with failed points ends with one line ``gearbif: failed: ...`` and exit
 status 3 after writing its output.
@@ -16,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from gearbif.cli.cmd_simulate import (_CASE_HELP, add_integration_options,
+from gearbif.cli.cmd_simulate import (_CASE_HELP, WORKERS_HELP, add_integration_options,
                                       check_coordinate_option, options_from, positive_frequency)
 from gearbif.integrate.result import FailedRunError
 from gearbif.model.case import CaseError
@@ -34,21 +35,23 @@ def register(subparsers) -> None:
                         help="lowest mesh frequency [Hz]")
     parser.add_argument("--to", dest="f_to", type=float, required=True, metavar="HZ",
                         help="highest mesh frequency [Hz]")
-    parser.add_argument("--points", type=int, required=True, metavar="N", help="grid points")
+    parser.add_argument("--points", type=int, required=True, metavar="N",
+                        help="grid points (mesh frequencies, FROM and TO included)")
     parser.add_argument("--direction", default="up", choices=("up", "down", "both"),
                         help="sweep direction (default up); both: an up and a down branch")
     add_integration_options(parser, transient=950, periods=50)
     parser.add_argument("--poincare-every", type=int, default=1, metavar="K",
-                        help="stroboscopic samples every K mesh periods (default 1)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="processes for independent branches (default: all cores; 1: serial)")
+                        help="stroboscopic samples every K mesh periods (default %(default)s)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help=WORKERS_HELP
+                        + "; the branches are the parallel tasks: at most 2, with --direction both")
     parser.add_argument("--checkpoint", metavar="FILE",
                         help="write finished points to FILE; rerunning resumes from it")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--out", metavar="FILE",
                         help="save: FILE.json the summary, any other name the NPZ result file")
-    parser.add_argument("--plot", metavar="FILE.png", help="RMS curve and bifurcation diagram")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="write the RMS curve above the bifurcation diagram")
     parser.set_defaults(handler=run)
 
 
@@ -85,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
     from gearbif.sweeps.sweep import check_sweep_size, frequency_sweep
+    from gearbif.sweeps.workers import check_workers
 
     positive_frequency("--from", args.f_from)
     positive_frequency("--to", args.f_to)
@@ -95,8 +99,7 @@ def run(args: argparse.Namespace) -> int:
     if args.poincare_every < 1 or args.poincare_every > args.periods:
         raise CaseError(f"--poincare-every: must be between 1 and --periods = {args.periods}, "
                         f"got {args.poincare_every}")
-    if args.workers is not None and args.workers < 1:
-        raise CaseError(f"--workers: must be an integer >= 1, got {args.workers}")
+    check_workers(args.workers, "--workers")
     opts = options_from(args)
     check_output_file("--out", args.out)
     check_output_file("--plot", args.plot, (".png",))
@@ -110,18 +113,25 @@ def run(args: argparse.Namespace) -> int:
                              torque=args.torque, options=opts, coordinate=args.coordinate,
                              poincare_every=args.poincare_every, progress=not args.no_progress,
                              checkpoint=args.checkpoint, workers=args.workers)
+    written = []
     if args.out:
         if args.out.lower().endswith(".json"):
             save_json(result, args.out)
         else:
             save_result(result, args.out, command_line=list(sys.argv))
+        written.append(args.out)
     any_ok = any(b.ok().any() for b in result.branches)
     if args.plot and any_ok:
         from gearbif.plotting.sweep import plot_sweep_overview
 
         plot_sweep_overview(result, args.plot,
                             natural_frequencies_hz=list(build_model(case).modal.frequencies_hz))
-    sys.stdout.write(dumps_json(result.to_dict()) if args.json else _table(result) + "\n")
+        written.append(args.plot)
+    if args.json:
+        sys.stdout.write(dumps_json({**result.to_dict(), "written": written}))
+    else:
+        sys.stdout.write(_table(result) + "\n" + (f"written: {', '.join(written)}\n"
+                                                   if written else ""))
     if not result.success:
         raise FailedRunError(f"sweep: {result.status}" + (
             "" if any_ok or not args.plot else f"; not written: {args.plot}"))

@@ -286,9 +286,10 @@ class _Run:
                 self.n_rejected += 1
                 if ds <= opt.ds_min * (1.0 + 1e-12):
                     state = self.problem.describe_point(cur.u, cur.p)
+                    where = f"; state: {state}" if state else ""
                     return ("corrector_failed", (
                         f"corrector failed at ds_min={opt.ds_min:.3g} after {self.n_steps} steps, "
-                        f"last point p={cur.p:.10g}: {why}" + (f"; state: {state}" if state else "")),
+                        f"last point p={cur.p:.10g}: {why}{where}"),
                         self._stop("corrector_failed", why, option="ds_min", value=opt.ds_min,
                                    state=state))
                 ds = max(ds * opt.shrink_factor, opt.ds_min)

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 from ..model.case import Case, CaseError
+from ..model.limits import check_torque
 from ..sweeps.sweep import format_bytes
 
 FREQUENCY_UNITS = ("hz", "rpm")
@@ -173,6 +174,8 @@ class MapGrid:
         f_range = parse_range(spec, flag, positive=True)
         check_map_size(t_range[2], f_range[2], f"{flag} x --torque")
         tv = range_values(*t_range)
+        for t in tv:   # the model has no reverse drive: say so naming the flag
+            check_torque(t, "--torque")
         if rpm is not None:
             speeds = range_values(*f_range)
             freqs = tuple(mesh_frequency_from_rpm(s, case) for s in speeds)

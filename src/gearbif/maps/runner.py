@@ -10,7 +10,8 @@ Scheduling is one short loop: the next point of every chain is submitted to a
 ``concurrent.futures`` executor; whenever one finishes
 (``wait(..., return_when=FIRST_COMPLETED)``) the main process writes it to the
 store and submits the next point of that chain. The executor is a spawn
-``ProcessPoolExecutor`` (default: one worker per core; its workers exit when
+``ProcessPoolExecutor`` (``workers`` as in :mod:`gearbif.sweeps.workers`: default
+one per available core, at most one per chain, 1 in this process; its workers exit when
 the main process dies, see :mod:`gearbif.sweeps.worker_guard`), the executor of a Dask
 ``distributed.Client`` (``client.get_executor()``), or any executor you pass.
 
@@ -38,6 +39,7 @@ from pathlib import Path
 
 from ..model.case import Case, CaseError
 from ..sweeps.worker_guard import die_with_parent
+from ..sweeps.workers import check_workers, process_count
 from .grid import MapGrid
 from .point import MapOptions, _model, compute_point
 from .store import DIRECTIONS, MapStore, StoreError, load_points, new_manifest, read_manifest
@@ -162,23 +164,14 @@ def _record(point: dict, grid: MapGrid, ti: int, d: str, fi: int, k: int, run_id
 
 
 # --------------------------------------------------------------------------- executors
-def _default_workers() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
 def _open_executor(workers, scheduler, n_chains: int):
     """(executor, description, shutdown(wait) function, number of workers) for a run."""
     if scheduler is None:
-        n = _default_workers() if workers is None else int(workers)
-        if n < 0:
-            raise CaseError(f"--workers: must be an integer >= 0, got {workers}")
-        if n == 0:  # in-process (debugging, tests): one thread of this process
+        # workers = 1 (0, the older spelling, too): in this process, one thread of it
+        n = 1 if workers == 0 else process_count(workers, n_chains, "--workers")
+        if n == 1:
             ex = cf.ThreadPoolExecutor(max_workers=1)
             return ex, "in-process", lambda wait: ex.shutdown(wait=True, cancel_futures=True), 0
-        n = max(1, min(n, n_chains))  # more workers than chains would idle
         ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
                                     initializer=die_with_parent, initargs=(os.getpid(),))
         return (ex, f"process pool ({n} workers)",
@@ -256,7 +249,9 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
         Continue the map already in ``out_dir`` (identical case, grid and
         options required); finished points are loaded, not recomputed.
     workers : int, optional
-        Local worker processes (default: all cores; 0: in this process).
+        Processes computing at once (:mod:`gearbif.sweeps.workers`): default
+        the available cores, at most one per chain (torque and direction); 1
+        computes in this process (0 is accepted as 1).
     scheduler : str, distributed.Client or concurrent.futures.Executor, optional
         A Dask scheduler address or client (``client.get_executor()``), or an
         executor to use as is; ``workers`` is then ignored.
@@ -275,9 +270,8 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
         raise CaseError("map: an output directory (--out DIR) is required")
     if not isinstance(grid, MapGrid):
         raise CaseError(f"grid: expected a MapGrid, got {type(grid).__name__}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 0):
-        raise CaseError(f"--workers: must be an integer >= 0, got {workers!r}")
+    if workers != 0:   # 0: the older spelling of 1 (in this process)
+        check_workers(workers, "--workers")
     case = _as_case(case)
     opts = options or MapOptions()
     if not isinstance(opts, MapOptions):

@@ -49,7 +49,7 @@ from .case import CaseError
 #: (low, high, unit) of every kind of case-file value; ``low`` is inclusive
 #: unless the value must be positive (then the checker says so).
 RANGES: dict[str, tuple[float, float, str]] = {
-    "length": (1e-5, 1e2, "m"),                  # radii: 10 um to 100 m
+    "length": (1e-5, 1e2, "m"),                  # radii: 10 µm to 100 m
     "mass": (1e-6, 1e7, "kg"),                   # masses and I / r^2
     "stiffness": (0.0, 1e14, "N/m"),             # bearings
     "mesh_stiffness": (1e3, 1e14, "N/m"),        # mean mesh stiffness

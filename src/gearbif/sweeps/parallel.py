@@ -35,6 +35,7 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from ..model.case import CaseError
 from .sweep import SweepSpec, assemble, open_checkpoint, progress_bar, run_branch, run_sweep
 from .worker_guard import guarded_initializer
+from .workers import check_workers, process_count
 
 WARMUP_MODULE = "gearbif.sweeps._warmup"
 GUARD_MODULE = "gearbif.sweeps._forkserver_guard"
@@ -101,8 +102,9 @@ def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress
         From :func:`frequency_sweep_spec` / :func:`torque_sweep_spec`. Specs
         with checkpoints must use distinct files.
     workers : int, optional
-        Number of processes (default: all cores, at most one per branch).
-        1 runs everything in this process.
+        Processes computing at once (:mod:`gearbif.sweeps.workers`): default
+        the available cores, at most one per branch; 1 runs everything in this
+        process.
     progress : bool
         One tqdm bar over all points (only when stderr is a terminal).
     mp_context : {"forkserver", "spawn"}, optional
@@ -118,11 +120,10 @@ def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress
     paths = [os.path.abspath(s.checkpoint) for s in specs if s.checkpoint is not None]
     if len(paths) != len(set(paths)):
         raise CaseError("checkpoint: two sweeps share one checkpoint file")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise CaseError(f"workers: must be an integer >= 1, got {workers!r}")
+    check_workers(workers)
     wall = time.perf_counter()
     tasks = [(i, d) for i, s in enumerate(specs) for d in s.directions]
-    n_workers = min(workers or os.cpu_count() or 1, max(len(tasks), 1))
+    n_workers = process_count(workers, len(tasks))
     if n_workers == 1:
         return [run_sweep(s, progress) for s in specs]
 

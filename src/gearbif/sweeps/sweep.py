@@ -315,7 +315,9 @@ def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
 
 
 def _run(spec: SweepSpec, progress: bool, workers) -> SweepResult:
-    if workers == 1 or len(spec.directions) == 1:
+    from .workers import check_workers
+
+    if check_workers(workers) == 1 or len(spec.directions) == 1:
         return run_sweep(spec, progress)
     from .parallel import parallel_sweeps
 
@@ -352,8 +354,9 @@ def frequency_sweep(case, f_from: float, f_to: float, points: int, direction: st
     checkpoint : path, optional
         JSON-lines checkpoint; an existing one for the same sweep is resumed.
     workers : int or None
-        1 (default): in this process; otherwise "both" runs its two branches
-        in parallel processes (None: as many as useful).
+        Processes computing at once (:mod:`gearbif.sweeps.workers`): 1
+        (default) in this process; N > 1 or None (the available cores) runs the
+        two branches of "both" in parallel processes (at most one per branch).
 
     Returns
     -------
