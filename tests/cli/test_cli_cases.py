@@ -117,6 +117,16 @@ def test_a_case_that_breaks_the_mesh_geometry_is_checked_with_one_warning_line(c
     assert "r_c cos(alpha_s)" in lines[0] and "bodies.carrier.radius" in lines[0]
 
 
+def test_the_geometry_warning_is_one_line_even_from_a_map_on_worker_processes(tmp_path):
+    path = bad_case_file(tmp_path, lambda d: d["bodies"]["ring"].update(base_radius=0.1293))
+    result = run_cli("map", str(path), "--mesh-frequency", "1800", "--torque", "1130",
+                     "--transient", "2", "--periods", "3", "--lyapunov-periods", "0",
+                     "--workers", "2", "--no-progress", "--out", str(tmp_path / "m"))
+    assert result.returncode == 0, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gearbif: warning: CaseWarning: mesh geometry")
+
+
 def test_case_reference_prints_the_committed_reference(capsys):
     status, out, _ = run_main(capsys, "case", "reference")
     assert status == 0

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..model.case import Case, CaseError
-from ..sweeps.worker_guard import die_with_parent
+from ..sweeps.worker_guard import guarded_initializer
 from ..sweeps.workers import check_workers, process_count
 from .grid import MapGrid
 from .point import MapOptions, _model, compute_point
@@ -173,7 +173,7 @@ def _open_executor(workers, scheduler, n_chains: int):
             ex = cf.ThreadPoolExecutor(max_workers=1)
             return ex, "in-process", lambda wait: ex.shutdown(wait=True, cancel_futures=True), 0
         ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=die_with_parent, initargs=(os.getpid(),))
+                                    initializer=guarded_initializer, initargs=(os.getpid(),))
         return (ex, f"process pool ({n} workers)",
                 lambda wait: ex.shutdown(wait=wait, cancel_futures=True), n)
     if isinstance(scheduler, cf.Executor):  # the caller's: left running

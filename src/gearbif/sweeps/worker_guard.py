@@ -92,7 +92,16 @@ def die_with_parent(owner_pid: int | None = None, period: float = POLL_SECONDS,
 
 
 def guarded_initializer(owner_pid: int, initializer=None, initargs=()) -> None:
-    """Pool initializer: :func:`die_with_parent`, then the pool's own initializer."""
+    """Pool initializer: :func:`die_with_parent`, then the pool's own initializer.
+
+    Workers also ignore :class:`~gearbif.model.case.CaseWarning`: they read the
+    case again, and the main process has already said its warnings, once.
+    """
+    import warnings
+
+    from gearbif.model.case import CaseWarning
+
     die_with_parent(owner_pid)
+    warnings.simplefilter("ignore", CaseWarning)
     if initializer is not None:
         initializer(*initargs)
