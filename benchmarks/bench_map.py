@@ -7,8 +7,11 @@ into fresh stores, in this one run:
 * **warm**: on a spawn ``ProcessPoolExecutor`` whose workers already imported
   gearbif and ran one point (numba code loaded), passed as ``scheduler`` -- the
   steady-state rate of the scheduling loop and the workers;
-* **cold**: ``compute_map(workers=w)`` end to end, including starting the
-  worker processes and loading the compiled code in each.
+* **cold**: ``compute_map(workers=w)`` end to end, as a user runs ``gearbif map
+  --workers w``: ``w = 1`` computes in this process (no worker process to start),
+  ``w = 2`` includes starting the worker processes and loading the compiled code
+  in each, so the cold efficiency says what a second process buys on a grid of
+  this size.
 
 Parallel efficiency E = t(1 worker) / (2 t(2 workers)) of the same grid; both
 maps are checked to be identical. "workers busy" is the time the workers spent
