@@ -176,13 +176,8 @@ class Integer(ValueKind):
 
     most: int
     limit: Callable[[int, str], int]
-    unit_name: str = ""
 
     type_name = "integer"
-
-    @property
-    def unit(self) -> str:
-        return self.unit_name
 
     def check(self, value: Any, path: str) -> int:
         if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
