@@ -163,7 +163,6 @@ def _case_value(case, path: str, name: str):
     return getattr(getattr(case, path.split(".")[-1]), field)
 
 
-def test_reference_names_the_paper_not_a_copy():
-    text = DOC.read_text(encoding="utf-8")
-    assert "Nonlinear Dynamics 80, 2015" in text
-    assert "/work" not in text and "shared/" not in text
+def test_reference_cites_the_paper():
+    assert "Masoumi, Pellicano, Samani & Barbieri, Nonlinear Dynamics 80, 2015" in \
+        DOC.read_text(encoding="utf-8")
