@@ -262,9 +262,9 @@ def test_report_refuses_a_damaged_npz_result(cli, tmp_path):
 
 
 # --------------------------------------------------------------------------- classify
-def test_classify_needs_three_periods_and_a_known_coordinate(cli):
-    assert "--periods: must be an integer >= 3, got 2" in cli.refused(
-        "classify", CASE, "--mesh-frequency", "1800", "--periods", "2")
+def test_classify_needs_a_record_and_a_known_coordinate(cli):
+    assert "--record-periods: must be an integer >= 1, got 0" in cli.refused(
+        "classify", CASE, "--mesh-frequency", "1800", "--record-periods", "0")
     assert "--coordinate: unknown or locked coordinate 'nope'" in cli.refused(
         "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
 

@@ -1,70 +1,69 @@
-"""Generic diagnostics: spectra, 0-1 test, Poincaré sections, regime classification.
+"""Diagnostics: spectra, 0-1 test, Poincaré sections, Lyapunov exponents, imbalance, and the
+regime verdict of an operating point (:mod:`gearbif.analysis.verdict`).
 
-Other modules of this package (Lyapunov exponents, imbalance) add their imports
-below; keep this file a plain list of re-exports.
+The names below are imported on first use (:mod:`gearbif._lazy`): importing the package
+loads no numba kernel until an export that needs one is used.
 """
 
-from gearbif.analysis.spectrum import (
-    AmplitudeSpectrum,
-    IncommensurabilityReport,
-    OrderAmplitudes,
-    PeakRationality,
-    SpectralPeak,
-    amplitude_spectrum,
-    order_amplitudes,
-    peak_ratio_incommensurate,
-    spectral_peaks,
-)
-from gearbif.analysis.zero_one import (
-    DEFAULT_ZERO_ONE_SEED,
-    ZeroOneMultiResult,
-    ZeroOneResult,
-    principal_observables,
-    spectral_fraction,
-    zero_one_test,
-    zero_one_test_multi,
-)
-from gearbif.analysis.poincare import (
-    ClosedCurveTest,
-    CorrelationDimension,
-    EventSection,
-    StroboscopicPeriod,
-    attractor_spread,
-    correlation_dimension,
-    count_distinct_points,
-    event_section,
-    is_closed_curve,
-    stroboscopic_period,
-)
-from gearbif.analysis.classify import (
-    REGIMES,
-    RegimeClassification,
-    RegimeEvidence,
-    RegimeThresholds,
-    classify_regime,
-    transient_drift,
-)
-from gearbif.analysis.lyapunov import (
-    JitSystem,
-    LyapunovResult,
-    gear_damping_trace,
-    gear_lyapunov,
-    gear_system,
-    largest_lyapunov,
-    lyapunov_spectrum,
-)
-from gearbif.analysis.imbalance import BearingForce, ImbalanceResult, imbalance
-from gearbif.analysis.scaling import ScalingVerdict, scale_response, torque_scaling_applies
-from gearbif.analysis.verdict_rules import (
-    Decision,
-    LyapunovEvidence,
-    OrbitEvidence,
-    SectionEvidence,
-    VerdictThresholds,
-)
-from gearbif.analysis.verdict import (
-    Verdict,
-    VerdictOptions,
-    classify_forced_system,
-    classify_operating_point,
-)
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "AmplitudeSpectrum": ".spectrum",
+    "IncommensurabilityReport": ".spectrum",
+    "OrderAmplitudes": ".spectrum",
+    "PeakRationality": ".spectrum",
+    "SpectralPeak": ".spectrum",
+    "amplitude_spectrum": ".spectrum",
+    "order_amplitudes": ".spectrum",
+    "peak_ratio_incommensurate": ".spectrum",
+    "spectral_peaks": ".spectrum",
+    "DEFAULT_ZERO_ONE_SEED": ".zero_one",
+    "ZeroOneMultiResult": ".zero_one",
+    "ZeroOneResult": ".zero_one",
+    "principal_observables": ".zero_one",
+    "spectral_fraction": ".zero_one",
+    "zero_one_test": ".zero_one",
+    "zero_one_test_multi": ".zero_one",
+    "ClosedCurveTest": ".poincare",
+    "CorrelationDimension": ".poincare",
+    "EventSection": ".poincare",
+    "StroboscopicPeriod": ".poincare",
+    "attractor_spread": ".poincare",
+    "correlation_dimension": ".poincare",
+    "count_distinct_points": ".poincare",
+    "event_section": ".poincare",
+    "is_closed_curve": ".poincare",
+    "stroboscopic_period": ".poincare",
+    "transient_drift": ".poincare",
+    "REGIMES": ".classify",
+    "RegimeClassification": ".classify",
+    "RegimeEvidence": ".classify",
+    "RegimeThresholds": ".classify",
+    "classify_regime": ".classify",
+    "JitSystem": ".lyapunov",
+    "LyapunovResult": ".lyapunov",
+    "gear_damping_trace": ".lyapunov",
+    "gear_lyapunov": ".lyapunov",
+    "gear_system": ".lyapunov",
+    "largest_lyapunov": ".lyapunov",
+    "lyapunov_spectrum": ".lyapunov",
+    "BearingForce": ".imbalance",
+    "ImbalanceResult": ".imbalance",
+    "imbalance": ".imbalance",
+    "ScalingVerdict": ".scaling",
+    "scale_response": ".scaling",
+    "torque_scaling_applies": ".scaling",
+    "Decision": ".verdict_rules",
+    "LyapunovEvidence": ".verdict_rules",
+    "OrbitEvidence": ".verdict_rules",
+    "SectionEvidence": ".verdict_rules",
+    "VerdictThresholds": ".verdict_rules",
+    "Verdict": ".verdict",
+    "classify_forced_system": ".verdict",
+    "classify_operating_point": ".verdict",
+    "VerdictOptions": ".verdict_options",
+}
+
+lazy_exports(__name__, _EXPORTS)
+
+__all__ = sorted(_EXPORTS)
