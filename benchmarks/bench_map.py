@@ -18,7 +18,9 @@ shared machine other jobs take cores and lower E.
 
 Usage::
 
-    python benchmarks/bench_map.py [--frequencies 8] [--transient 200] [--periods 50]
+    python benchmarks/bench_map.py [--frequencies 8] [--transient 200] [--periods 50] [--max-periods 4000]
+
+Every point is a regime verdict (``MapOptions.verdict``) with these budgets.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.maps import MapGrid, MapOptions, compute_map, compute_point, deterministic_fields
 from gearbif.model.casefile import dumps_case, load_case
 
@@ -64,19 +67,21 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frequencies", type=int, default=8, help="mesh frequencies (1000..3000 Hz)")
     parser.add_argument("--transient", type=int, default=200)
-    parser.add_argument("--periods", type=int, default=50)
-    parser.add_argument("--lyapunov-periods", type=int, default=0)
+    parser.add_argument("--periods", type=int, default=50, help="recorded periods per point")
+    parser.add_argument("--max-periods", type=int, default=VerdictOptions().max_periods,
+                        help="evidence budget of each point's verdict")
     opts = parser.parse_args()
 
     case = load_case("masoumi2015-rotational")
     grid = MapGrid.from_specs(case, mesh_frequency=f"1000:3000:{opts.frequencies}", torque="500:1130:2")
-    options = MapOptions(transient_periods=opts.transient, periods=opts.periods,
-                         lyapunov_periods=opts.lyapunov_periods)
+    options = MapOptions(verdict=VerdictOptions(transient_periods=opts.transient,
+                                                record_periods=opts.periods,
+                                                max_periods=opts.max_periods))
     n = grid.size
     toml = dumps_case(case)
     print(f"map benchmark: {case.name}, {grid.shape[1]} frequencies x {grid.shape[0]} torques = {n} "
           f"points in {2 * grid.shape[0]} sweeps, transient {opts.transient}, periods {opts.periods}, "
-          f"lyapunov {opts.lyapunov_periods}; cpu_count {os.cpu_count()}, "
+          f"evidence budget {opts.max_periods}; cpu_count {os.cpu_count()}, "
           f"load average {os.getloadavg()[0]:.2f}")
 
     times, maps, busy = {}, {}, {}

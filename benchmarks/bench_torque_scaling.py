@@ -14,6 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.maps import compute_map
 from gearbif.maps.grid import MapGrid
 from gearbif.maps.point import MapOptions
@@ -31,7 +32,7 @@ def main():
     case = load_case(a.case)
     grid = MapGrid.from_specs(case, torque=f"300:1130:{a.torques}",
                               mesh_frequency=f"1500:2300:{a.points}")
-    base = dict(transient_periods=a.transient, periods=a.periods, lyapunov_periods=0)
+    base = dict(verdict=VerdictOptions(transient_periods=a.transient, record_periods=a.periods))
     # warm the kernels once so that neither run pays the compilation
     compute_map(case, MapGrid.from_specs(case, torque="1130", mesh_frequency="1500"),
                 MapOptions(**base), Path(tempfile.mkdtemp()) / "warm", workers=0, progress=False)
@@ -47,7 +48,7 @@ def main():
     other = [abs(p["rms"] / q["rms"] - 1) for p, q in pairs if q["regime"] != "periodic"]
     n = grid.size
     print(f"{a.case}: {a.points} frequencies x {a.torques} torques x 2 directions = {n} points, "
-          f"{a.transient} + {a.periods} periods per point")
+          f"a verdict per point ({a.transient} transient, {a.periods} recorded periods)")
     print(f"  every torque computed : {times[False]:7.2f} s ({maps[False].counters['computed']} points)")
     print(f"  torque-scaled         : {times[True]:7.2f} s ({maps[True].counters['computed']} computed, "
           f"{maps[True].counters['torque_scaling'].get('scaled_points')} scaled)")

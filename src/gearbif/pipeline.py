@@ -7,20 +7,26 @@
    interesting band (default from the modes: ``f_1 / 1.75`` to ``1.7 f_6``,
    ``f_1`` the lowest and ``f_6`` the sixth elastic natural frequency counting
    multiplicity, rounded to two significant digits; 1000-9000 Hz for
-   ``masoumi2015-translational``), each point continuing from the previous one
-   (``sweep.npz``, resumable through ``sweep.checkpoint.jsonl``);
+   ``masoumi2015-translational``), every point the regime verdict
+   (:func:`gearbif.analysis.verdict.classify_operating_point`) from the previous
+   point's final state (``sweep.npz``, resumable through
+   ``sweep.checkpoint.jsonl``);
 3. a small **speed × torque map** (torques 0.5, 1, 1.5 times the case torque;
-   the map store ``map/``, resumable) if :mod:`gearbif.maps` is installed;
+   the map store ``map/``, resumable) if :mod:`gearbif.maps` is installed,
+   every point a verdict as well;
 4. **continuation of the primary resonance** (the largest sweep RMS): period-1
    orbits from 1.2 f_peak down to 0.75 f_peak, starting from the sweep's state
    there (``branch.json``) if :mod:`gearbif.bifurcation` is installed;
-5. **classification of representative points**: for every distinct regime of
-   the sweep (first look from its stroboscopic samples) the point of largest
-   RMS is simulated on from the sweep's end state there, its largest Lyapunov
-   exponent computed and the full state classified (``examples/*.npz``);
+5. **examples**: for every distinct verdict of the sweep (regime, period,
+   symmetry) the point of largest RMS; its verdict is computed again from the
+   same start state (the same inputs give the identical verdict, which is
+   checked) and its recorded response saved (``examples/*.npz``): no
+   classification of its own;
 6. the **report** ``report.html`` (+ ``report.json``) and ``run.json``, the
    manifest of the run (case, options, gearbif version, command line, timings,
-   files, classifications).
+   files, the verdicts of the examples and a digest of the sweep's and the
+   map's verdicts: counts, every undetermined / not settled point with its
+   reason, coexisting attractors).
 
 Steps 3-5 share one process pool. A missing optional piece is skipped with a
 note in ``run.json`` and in the report. Running again into the same folder
@@ -53,59 +59,70 @@ RUN_FORMAT = "gearbif.run"
 class RunOptions:
     """Settings of :func:`run_analysis` (defaults: the full job; :meth:`quick`: a fast look).
 
+    Every sweep and map point is a regime verdict (:class:`VerdictOptions` with
+    these budgets; everything else at the defaults of ``gearbif classify``).
+
     Parameters
     ----------
     band : (f_from, f_to) [Hz] of the sweep and the map, or None (from the modes).
     points : sweep grid points.
-    transient_periods, periods : per sweep point (mesh periods).
+    transient_periods, max_periods, record_periods : per sweep point (mesh periods):
+        transient before the evidence, evidence budget, recorded response.
     rtol : integrator tolerance of sweep, map and examples.
     map_points : map mesh frequencies over the band (0: no map).
     map_torque_factors : map torques as multiples of the case torque.
-    map_transient_periods, map_periods, map_lyapunov_periods : per map point.
+    map_transient_periods, map_max_periods, map_record_periods : per map point.
     continuation_steps : steps of the primary-resonance branch (0: no continuation).
-    max_examples : representative points classified (one per distinct sweep regime).
-    example_transient_periods, example_periods, example_lyapunov_periods : per example,
-        continuing from the sweep's end state at that point.
+    max_examples : examples (one per distinct verdict of the sweep).
     """
 
     band: tuple | None = None
-    points: int = 81
-    transient_periods: int = 400
-    periods: int = 100
+    points: int = 41
+    transient_periods: int = 200
+    max_periods: int = 4000
+    record_periods: int = 50
     rtol: float = 1e-8
-    map_points: int = 21
+    map_points: int = 13
     map_torque_factors: tuple = (0.5, 1.0, 1.5)
-    map_transient_periods: int = 600
-    map_periods: int = 100
-    map_lyapunov_periods: int = 100
+    map_transient_periods: int = 200
+    map_max_periods: int = 4000
+    map_record_periods: int = 50
     continuation_steps: int = 150
     max_examples: int = 6
-    example_transient_periods: int = 100
-    example_periods: int = 150
-    example_lyapunov_periods: int = 200
 
     @classmethod
     def quick(cls, **changes) -> "RunOptions":
-        """About a quarter of the work: coarser grids, shorter records, fewer torques."""
-        base = cls(points=33, transient_periods=250, periods=60, map_points=9,
-                   map_torque_factors=(0.5, 1.0), map_transient_periods=400, map_periods=60,
-                   map_lyapunov_periods=50, continuation_steps=40, max_examples=4,
-                   example_transient_periods=50, example_periods=100, example_lyapunov_periods=100)
+        """A first look: coarser grids, fewer torques, a smaller evidence budget."""
+        base = cls(points=17, max_periods=2000, map_points=9, map_torque_factors=(0.5, 1.0),
+                   map_max_periods=2000, continuation_steps=40, max_examples=4)
         return replace(base, **changes)
 
     def __post_init__(self):
-        for name in ("points", "transient_periods", "periods", "map_points", "map_transient_periods",
-                     "map_periods", "map_lyapunov_periods", "continuation_steps", "max_examples",
-                     "example_transient_periods", "example_periods", "example_lyapunov_periods"):
+        for name in ("points", "transient_periods", "max_periods", "record_periods", "map_points",
+                     "map_transient_periods", "map_max_periods", "map_record_periods",
+                     "continuation_steps", "max_examples"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise CaseError(f"options.{name}: must be a non-negative integer, got {v!r}")
-        if self.points < 2 or self.periods < 3:
-            raise CaseError("options.points, options.periods: need at least 2 points and 3 periods")
+        if self.points < 2:
+            raise CaseError(f"options.points: need at least 2 points, got {self.points}")
+        self.verdict_options()   # the budgets are valid verdict options (CaseError naming them)
+        if self.map_points:
+            self.verdict_options(map_=True)
         if self.band is not None:
             lo, hi = (float(x) for x in self.band)
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
                 raise CaseError(f"band: needs 0 < f_from < f_to [Hz], got {self.band!r}")
+
+    def verdict_options(self, map_: bool = False):
+        """The VerdictOptions of a sweep point (or, with ``map_``, of a map point)."""
+        from .analysis.verdict import VerdictOptions
+
+        pre = "map_" if map_ else ""
+        return VerdictOptions(transient_periods=getattr(self, pre + "transient_periods"),
+                              max_periods=getattr(self, pre + "max_periods"),
+                              record_periods=getattr(self, pre + "record_periods"),
+                              rtol=self.rtol)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -140,86 +157,54 @@ def default_band(modal) -> tuple[float, float]:
     return _nice(f[0] / 1.75, up=False), _nice(1.7 * f[min(5, f.size - 1)], up=True)
 
 
-PRIORITY = ("chaotic", "quasiperiodic", "periodic", "not_settled")
-"""Which regimes get an example first when there are more than ``max_examples``."""
+PRIORITY = ("chaotic", "quasiperiodic", "periodic", "not_settled", "undetermined")
+"""Which verdicts get an example first when there are more than ``max_examples``."""
 
 
-def representative_points(sweep, regimes: dict, map_result=None, limit: int = 6,
-                          torque: float | None = None) -> list[dict]:
-    """One point per distinct regime, to simulate on from its end state and classify fully.
+def representative_points(sweep, limit: int = 6) -> list[dict]:
+    """One sweep point per distinct verdict (regime, period, symmetry): the largest RMS.
 
-    Regimes come from the map points (full state and Lyapunov exponent) and from the
-    sweep's first look (:func:`gearbif.plotting.report_sections.sweep_point_regimes`);
-    for each regime the point of largest RMS is taken, preferring points at ``torque``
-    (the case torque), then map points. Chaotic and quasiperiodic first, then periodic
-    by period, then not settled.
+    Chaotic and quasiperiodic first, then periodic by period, then not settled
+    and undetermined. Each entry has the verdict key, where the point is
+    (``origin``, ``mesh_frequency_hz``, ``torque``), its stored ``verdict``
+    and the state it started from (``start``: the previous point's final
+    state, or None for the static equilibrium), from which the same verdict is
+    computed again.
     """
-    best = {}
+    from .sweeps.verdicts import verdict_key
 
-    def offer(key, cand):
-        if key[0] not in PRIORITY:
-            return
-        cand["rank"] = (torque is None or cand["torque"] == torque, cand["source"], cand["rms"])
-        if key not in best or cand["rank"] > best[key]["rank"]:
-            best[key] = cand
-    for p in [] if map_result is None else map_result.points:
-        st = p.get("final_state") or {}
-        if p.get("status") == "ok" and p.get("regime") and st.get("q") and p.get("rms") is not None:
-            key = (p["regime"], p["period"] if p["regime"] == "periodic" else None)
-            offer(key, {"key": key, "source": 1, "origin": f"map point t{p['torque_index']}_"
-                        f"{p['direction']}_f{p['frequency_index']}", "rms": float(p["rms"]),
-                        "mesh_frequency_hz": float(p["mesh_frequency_hz"]), "torque": float(p["torque"]),
-                        "q": np.asarray(st["q"], float), "v": np.asarray(st["v"], float)})
+    best = {}
     for b in sweep.branches:
-        for i, r in enumerate(regimes[b.direction]):
-            if b.status[i] == "ok" and np.isfinite(b.rms[i]):
-                offer(r["key"], {"key": r["key"], "source": 0, "origin": f"sweep {b.direction} point {i}",
-                                 "rms": float(b.rms[i]), "mesh_frequency_hz": float(b.mesh_frequency_hz[i]),
-                                 "torque": float(b.torque[i]), "q": b.final_q[i], "v": b.final_v[i]})
-    order = sorted(best, key=lambda k: (PRIORITY.index(k[0]), k[1] or 0))
+        for i, v in enumerate(b.verdicts or ()):
+            key = verdict_key(v)
+            if b.status[i] != "ok" or key[0] not in PRIORITY or not np.isfinite(b.rms[i]):
+                continue
+            start = None if b.start[i] == "equilibrium" else (b.final_q[i - 1], b.final_v[i - 1])
+            cand = {"key": key, "origin": f"sweep {b.direction} point {i}", "rms": float(b.rms[i]),
+                    "mesh_frequency_hz": float(b.mesh_frequency_hz[i]),
+                    "torque": float(b.torque[i]), "verdict": v, "start": start}
+            if key not in best or cand["rms"] > best[key]["rms"]:
+                best[key] = cand
+    order = sorted(best, key=lambda k: (PRIORITY.index(k[0]), k[1] or 0, str(k[2])))
     return [best[k] for k in order][:limit]
 
 
 # --------------------------------------------------------------------------- worker tasks
-def _example_task(case_toml: str, f_hz: float, torque: float, q, v, opts: dict) -> dict:
-    """Simulate on from (q, v), largest Lyapunov exponent, classification of the full state."""
-    from .analysis.classify import RegimeEvidence, classify_regime
-    from .integrate import SimulationOptions, simulate
+def _example_task(case_toml: str, f_hz: float, torque: float, start, verdict: dict) -> dict:
+    """The verdict of a sweep point again, from its start state: (stored form, recorded response)."""
+    from .analysis.verdict import VerdictOptions, classify_operating_point
     from .model.casefile import loads_case
     from .model.gear_model import build_model
+    from .sweeps.verdicts import verdict_record
 
-    wall = time.perf_counter()
     model = build_model(loads_case(case_toml, "run case"))
-    so = SimulationOptions(transient_periods=opts["example_transient_periods"],
-                           periods=opts["example_periods"], rtol=opts["rtol"])
-    sim = simulate(model, f_hz, torque=torque, options=so,
-                   initial_state=(np.asarray(q, float), np.asarray(v, float)))
-    out = {"simulation": sim, "classification": None, "lyapunov": None, "notes": []}
-    if not sim.success:
-        out["notes"].append(f"simulation at {f_hz:g} Hz failed: {sim.status}")
-        return out
-    lam = err = None
-    if opts["example_lyapunov_periods"] > 0:
-        try:
-            from .analysis.lyapunov import gear_lyapunov
-
-            res = gear_lyapunov(model, f_hz, torque=torque, m=1, transient_periods=0,
-                                periods=opts["example_lyapunov_periods"], rtol=opts["rtol"],
-                                initial_state=(sim.final_q, sim.final_v), seed=0)
-            if res.status == "ok" and res.exponents.size:
-                lam, err = float(res.exponents[0]), float(res.error[0])
-            out["lyapunov"] = {"largest": lam, "error": err, "per_period": None if lam is None else lam / f_hz,
-                               "periods": opts["example_lyapunov_periods"], "status": res.status}
-        except ImportError as exc:
-            out["notes"].append(f"Lyapunov exponents not available ({exc})")
-    q_eq = model.equilibrium.q + model.equilibrium_state(torque)[:model.n]
-    strobe = sim.stroboscopic()
-    samples = np.concatenate([strobe[:, :model.n] - q_eq, strobe[:, model.n:] / (2 * np.pi * f_hz)], axis=1)
-    ev = RegimeEvidence(samples=samples, time_unit=1.0 / f_hz, base_frequency=f_hz,
-                        lyapunov_exponent=lam, lyapunov_error=err)
-    out["classification"] = classify_regime(ev).to_dict()
-    out["seconds"] = time.perf_counter() - wall
-    return out
+    v = classify_operating_point(model, f_hz, torque=torque,
+                                 options=VerdictOptions.from_dict(verdict),
+                                 initial_state=None if start is None else
+                                 (np.asarray(start[0], float), np.asarray(start[1], float)))
+    record, timing = verdict_record(v)
+    return {"verdict": record, "seconds": timing.get("wall_seconds"), "simulation": v.record,
+            "status": v.status}
 
 
 def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float, y0, steps: int,
@@ -269,7 +254,10 @@ def _prepare_dir(out_dir, case_toml: str, opts: RunOptions) -> Path:
 
 
 def _label(key) -> str:
-    return f"period{key[1]}" if key[0] == "periodic" else key[0]
+    """File-name label of a verdict key: ``period2``, ``chaotic_symmetry_broken``."""
+    base = f"period{key[1]}" if key[0] == "periodic" else key[0]
+    sym = key[2] if len(key) > 2 else None
+    return base if sym in (None, "not applicable") else f"{base}_{sym.replace(' ', '_')}"
 
 
 def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None, *,
@@ -303,7 +291,6 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.gear_model import build_model
     from .io.branches import branch_document
     from .plotting.report import RegimeExample, build_report, example_source, publish
-    from .plotting.report_sections import sweep_point_regimes
     from .sweeps import frequency_sweep
 
     say = log or (lambda msg: None)
@@ -334,16 +321,13 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
 
     # 2. sweep
     t0 = time.perf_counter()
-    from .integrate import SimulationOptions
-
-    so = SimulationOptions(transient_periods=opts.transient_periods, periods=opts.periods,
-                           rtol=opts.rtol)
-    say(f"sweep: {opts.points} points up and down, {so.transient_periods} + {so.periods} periods each")
-    sweep = frequency_sweep(case, lo, hi, opts.points, "both", options=so, progress=progress,
+    vo = opts.verdict_options()
+    say(f"sweep: {opts.points} points up and down, a verdict at each ({vo.transient_periods} "
+        f"transient, evidence up to {vo.max_periods}, {vo.record_periods} recorded periods)")
+    sweep = frequency_sweep(case, lo, hi, opts.points, "both", verdict=vo, progress=progress,
                             checkpoint=out / "sweep.checkpoint.jsonl", workers=n_workers)
     save_result(sweep, out / "sweep.npz", command_line=cmd)
     files["sweep"] = "sweep.npz"
-    regimes = sweep_point_regimes(sweep)
     stage("sweep", t0)
 
     # 3-5. map, continuation, examples on one pool
@@ -398,13 +382,12 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         if map_result is not None:
             files["map"] = "map"
         timings["map"] = round(time.perf_counter() - t0, 3)
-        reps = representative_points(sweep, regimes, map_result, opts.max_examples,
-                                     float(case.sun_torque))
+        reps = representative_points(sweep, opts.max_examples)
         where = ", ".join(f"{_label(r['key'])} at {r['mesh_frequency_hz']:g} Hz" for r in reps)
         say(f"examples: {len(reps)} representative points ({where})")
         for k, r in enumerate(reps):
             submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"], r["torque"],
-                   r["q"], r["v"], opts.to_dict())
+                   r["start"], vo.to_dict())
         examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress)
     finally:
         if pool is not None:
@@ -426,8 +409,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     save_json(_jsonable(manifest), out / "run.json")
     items = [case, sweep] + ([map_result] if map_result is not None else [])
     items += [branch[0]] if branch is not None else []
-    items += [RegimeExample(e["simulation"], e["classification"], e["lyapunov"], example_source(e))
-              for e in examples]
+    items += [RegimeExample(e["simulation"], e["verdict"], example_source(e)) for e in examples]
     items.append(manifest)
     say("report: building")
     rep = build_report(items, out / "report.html", title=f"gearbif analysis of {case.name}")
@@ -457,10 +439,9 @@ def _run_map(case, opts, lo, hi, out, pool, n_workers, progress, cmd, notes, say
     n = opts.map_points
     grid = MapGrid(range_values(lo, hi, n), torques, f"{lo:g}:{hi:g}:{n}",
                    ",".join(f"{t:g}" for t in torques), "hz", None)
-    mo = MapOptions(transient_periods=opts.map_transient_periods, periods=opts.map_periods,
-                    rtol=opts.rtol, lyapunov_periods=opts.map_lyapunov_periods)
+    mo = MapOptions(verdict=opts.verdict_options(map_=True))
     say(f"map: {n} frequencies x {len(torques)} torques ({', '.join(f'{t:g}' for t in torques)} N m), "
-        "up and down")
+        f"up and down, a verdict at each point (evidence up to {mo.verdict.max_periods} periods)")
     resume = (out / "map" / "manifest.json").exists()
     return compute_map(case, grid, mo, out / "map", resume=resume,
                        workers=0 if pool is None else n_workers, scheduler=pool,
@@ -471,6 +452,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
     from tqdm import tqdm
 
     from .io import save_result
+    from .sweeps.fields import jsonable
 
     examples, branch = [], None
     bar = tqdm(total=len(jobs), desc="continuation/examples", unit="job", leave=False,
@@ -488,19 +470,43 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
             branch = res
             continue
         r = reps[int(name[len("example"):])]
-        notes += res["notes"]
-        sim = res["simulation"]
-        cls = res["classification"]
-        key = (cls["regime"], cls["period"]) if cls else ("failed", None)
-        rel = f"examples/{len(examples) + 1:02d}_{_label(key)}_{r['mesh_frequency_hz']:.6g}Hz.npz"
-        # a failed example is kept with its status (the report says it failed)
+        sim, verdict = res["simulation"], res["verdict"]
+        where = f"{r['origin']} ({r['mesh_frequency_hz']:g} Hz)"
+        if jsonable(r["verdict"]) != verdict:   # the same inputs must give the same verdict
+            notes.append(f"example at {where}: its verdict again differs from the sweep's "
+                         f"({verdict['regime']} instead of {r['verdict']['regime']})")
+        if sim is None:
+            notes.append(f"example at {where}: the verdict failed ({res['status']})")
+            continue
+        rel = f"examples/{len(examples) + 1:02d}_{_label(r['key'])}_{r['mesh_frequency_hz']:.6g}Hz.npz"
+        # a failed record is kept with its status (the report says it failed)
         save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
-        entry = {"file": rel, "classification": cls, "lyapunov": res["lyapunov"],
-                 "selected_from": {"point": r["origin"], "regime": list(r["key"])}}
+        entry = {"file": rel, "verdict": verdict, "seconds": res["seconds"],
+                 "selected_from": {"point": r["origin"], "verdict": list(r["key"])}}
         files["examples"].append(entry)
         examples.append({**entry, "simulation": sim})
     bar.close()
     return examples, branch
+
+
+def verdict_digest(points) -> dict:
+    """Counts per verdict label, every undetermined / not settled point with its reason,
+    and the coexisting attractors, of sweep or map point records (``run.json``)."""
+    from .sweeps.verdicts import coexisting_attractors, verdict_label
+
+    counts, unresolved = {}, []
+    for p in points:
+        v = p.get("verdict")
+        label = "failed" if p.get("status") != "ok" or v is None else verdict_label(v)
+        counts[label] = counts.get(label, 0) + 1
+        if v is not None and p.get("status") == "ok" and v["regime"] in ("undetermined",
+                                                                          "not_settled"):
+            unresolved.append({"mesh_frequency_hz": p["mesh_frequency_hz"], "torque": p["torque"],
+                               "direction": p["direction"], "regime": v["regime"],
+                               "reason": (v.get("reasons") or [""])[-1],
+                               "evidence_periods": (v.get("budget") or {}).get("evidence_periods")})
+    return {"counts": counts, "unresolved": unresolved,
+            "coexisting_attractors": coexisting_attractors(points)}
 
 
 def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> dict:
@@ -508,14 +514,11 @@ def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> 
          "band_hz": [lo, hi], "sweep_points": len(sweep.values), "sweep_status": sweep.status,
          "primary_resonance_hz": peak,
          "max_rms": max((float(np.nanmax(b.rms)) for b in sweep.branches), default=None),
-         "hysteresis_bands": [[b["lo"], b["hi"]] for b in sweep.hysteresis_bands()]}
+         "hysteresis_bands": [[b["lo"], b["hi"]] for b in sweep.hysteresis_bands()],
+         "sweep_verdicts": verdict_digest(sweep.points())}
     if map_result is not None:
-        counts = {}
-        for p in map_result.points:
-            k = p.get("regime") or "failed"
-            k = f"period {p['period']}" if k == "periodic" else k
-            counts[k] = counts.get(k, 0) + 1
-        s["map"] = {"status": map_result.status, "points": len(map_result.points), "regimes": counts}
+        s["map"] = {"status": map_result.status, "points": len(map_result.points),
+                    **verdict_digest(map_result.points)}
     if branch is not None:
         br = branch[0]
         kinds = {}
@@ -524,9 +527,10 @@ def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> 
         s["continuation"] = {"points": len(br.rms), "status": br.status,
                              "stop_reason": br.stop_reason, "special_points": kinds}
     s["examples"] = [{"mesh_frequency_hz": e["simulation"].mesh_frequency_hz,
-                      "regime": None if e["classification"] is None else e["classification"]["regime"],
-                      "period": None if e["classification"] is None else e["classification"]["period"],
-                      "lyapunov_per_period": (e["lyapunov"] or {}).get("per_period")} for e in examples]
+                      "regime": e["verdict"]["regime"], "period": e["verdict"]["period"],
+                      "symmetry": e["verdict"]["symmetry"], "rule": e["verdict"]["rule"],
+                      "lyapunov_per_period": (e["verdict"]["lyapunov"] or {}).get("per_period"),
+                      "seconds": e["seconds"]} for e in examples]
     return _jsonable(s)
 
 
@@ -548,9 +552,19 @@ def format_summary(result: RunResult) -> str:
                      f"up/down: max RMS sun.u {s['max_rms'] * 1e6:.3g} µm near {s['primary_resonance_hz']:g} Hz"
                      + (("; hysteresis " + ", ".join(f"{a:g}-{b:g}" for a, b in s["hysteresis_bands"])
                          + " Hz") if s["hysteresis_bands"] else ""))
-    if "map" in s:
-        lines.append(f"  map ({s['map']['points']} points): " +
-                     ", ".join(f"{k} {v}" for k, v in sorted(s["map"]["regimes"].items())))
+    for name, d in (("sweep verdicts", s.get("sweep_verdicts")), ("map", s.get("map"))):
+        if d is None:
+            continue
+        lines.append(f"  {name} ({sum(d['counts'].values())} points): "
+                     + ", ".join(f"{k} {v}" for k, v in sorted(d["counts"].items())))
+        for u in d["unresolved"]:
+            lines.append(f"    {u['regime']} at {u['mesh_frequency_hz']:g} Hz, T = {u['torque']:g} "
+                         f"N m ({u['direction']}): {u['reason']}")
+        for c in d["coexisting_attractors"]:
+            lines.append(f"    {'coexisting attractors' if c['coexisting'] else 'up/down disagree'}"
+                         f" at {c['mesh_frequency_hz']:g} Hz, T = {c['torque']:g} N m: "
+                         + "; ".join(f"{'/'.join(a['directions'])} {a['label']}"
+                                     for a in c["attractors"]))
     if "continuation" in s:
         c = s["continuation"]
         lines.append(f"  continuation: {c['points']} points, " +
@@ -559,8 +573,9 @@ def format_summary(result: RunResult) -> str:
     for e in s["examples"]:
         lam = e["lyapunov_per_period"]
         reg = f"period {e['period']}" if e["regime"] == "periodic" else e["regime"]
-        lines.append(f"  example {e['mesh_frequency_hz']:g} Hz: {reg}"
-                     + ("" if lam is None else f" (lambda1 T_m = {lam:.3g})"))
+        sym = "" if e["symmetry"] in (None, "not applicable") else f", {e['symmetry']}"
+        lines.append(f"  example {e['mesh_frequency_hz']:g} Hz: {reg}{sym} (rule {e['rule']}"
+                     + ("" if lam is None else f", lambda1 T_m = {lam:.3g}") + ")")
     for n in result.notes:
         lines.append(f"  note: {n}")
     lines.append(f"report: {result.report}")

@@ -310,8 +310,10 @@ def test_warnings_before_an_error_are_dropped_and_after_success_one_line(cli, mo
     ({"format": "gearbif.run", "files": {"sweep": 5}}, "field 'files.sweep' must be null or a string"),
     ({"format": "gearbif.run", "files": {"examples": [{"nofile": 1}]}},
      "field 'files.examples[0].file' is missing"),
-    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "classification": "x"}]}},
-     "field 'files.examples[0].classification' must be null or an object"),
+    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "verdict": "x"}]}},
+     "field 'files.examples[0].verdict' must be an object"),
+    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "verdict": {"regime": 1}}]}},
+     "field 'files.examples[0].verdict.status' is missing"),
     ({"format": "gearbif.run", "timings": 5}, "field 'timings' must be an object"),
     ({"format": "gearbif.run", "notes": [1]}, "field 'notes[0]' must be a string"),
 ])

@@ -1,7 +1,7 @@
 """Map stores with damaged point files, directories for files, refused maps: one line, exit 2.
 
 A small real map (rotational case, 2 frequencies x 2 torques, the lower torque
-scaled from the higher, Lyapunov on) is computed once; each test damages a copy
+scaled from the higher, a verdict at every point) is computed once; each test damages a copy
 of it the way an outside edit would and checks that the store is refused with
 one line naming the file and the field, before anything is computed.
 """
@@ -14,16 +14,15 @@ import shutil
 
 import pytest
 
-from gearbif.analysis.classify import REGIMES
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.maps import MapGrid, MapOptions, compute_map, read_map
-from gearbif.maps.point_file import REGIMES as POINT_REGIMES
 from gearbif.maps.point_file import check_point_record
 from gearbif.maps.store import StoreError, load_points, point_filename
 from gearbif.model.casefile import load_case
 from gearbif.sweeps.fields import FieldError
 
 CASE = "masoumi2015-rotational"
-OPTS = MapOptions(transient_periods=20, periods=10, lyapunov_periods=10)
+OPTS = MapOptions(verdict=VerdictOptions(transient_periods=20, record_periods=10))
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +33,7 @@ def finished(tmp_path_factory):
     res = compute_map(case, grid, OPTS, out, workers=0, progress=False)
     assert res.status == "ok" and len(res.points) == 8
     assert any(p["scaled_from_torque"] is not None for p in res.points)   # scaled points too
-    assert all(p["lyapunov"] is not None for p in res.points)
+    assert all(p["verdict"]["lyapunov"] is not None for p in res.points)
     return out
 
 
@@ -74,26 +73,31 @@ def test_a_valid_store_loads_and_resumes(store, cli):
     assert json.loads(out)["counters"]["computed"] == 0
 
 
-def test_the_regime_names_are_the_classifiers():
-    assert tuple(POINT_REGIMES) == tuple(REGIMES)
-
-
 DAMAGE = [   # (field, value written, what the message says)
     ("rms", math.nan, "field 'rms' must be a finite number or null, got NaN"),
     ("rms", "big", "field 'rms' must be a finite number >= 0, got 'big'"),
     ("rms", -1e-6, "field 'rms' must be a finite number >= 0, got -1e-06"),
     ("rms", math.inf, "field 'rms' must be a finite number or null, got Infinity"),
-    ("regime", 5, "field 'regime' must be null or one of 'periodic'"),
-    ("regime", "chaos", "field 'regime' must be null or one of"),
+    ("regime", 5, "field 'regime' must be one of 'periodic'"),
+    ("regime", "chaos", "field 'regime' must be one of"),
+    ("regime", "chaotic", "field 'regime' must equal verdict.regime ('periodic'), got 'chaotic'"),
     ("period", 0, "field 'period' must be null or an integer >= 1, got 0"),
+    ("symmetry", "round", "field 'symmetry' must be one of 'symmetric'"),
+    ("format_version", 1, "field 'format_version' must be 2 (a point of an earlier gearbif"),
+    ("verdict", None, "field 'verdict' must be an object, got None"),
+    ("verdict.regime", "chaos", "field 'verdict.regime' must be one of"),
+    ("verdict.confidence", 2.0, "field 'verdict.confidence' must be a finite number in [0, 1]"),
+    ("verdict.reasons", "because", "field 'verdict.reasons' must be a list"),
     ("final_state", "oops", "field 'final_state' must be null or an object, got 'oops'"),
     ("final_state.q", [0.0], "field 'final_state.q' must have 4 entries, got 1"),
     ("final_state.v", "x", "field 'final_state.v' must be a list, got 'x'"),
     ("final_state.q", [0.0, 0.0, None, 0.0], "field 'final_state.q[2]' must be a finite number"),
     ("contact_loss_overall", 2.0, "field 'contact_loss_overall' must be a finite number in [0, 1], got 2.0"),
     ("contact.sun-planet1.drive", "yes", "field 'contact.sun-planet1.drive'"),
-    ("lyapunov.largest", "fast", "field 'lyapunov.largest' must be null or a finite number"),
-    ("lyapunov.periods", 2.5, "field 'lyapunov.periods' must be an integer >= 0"),
+    ("verdict.lyapunov.exponent", "fast",
+     "field 'verdict.lyapunov.exponent' must be null or a finite number"),
+    ("verdict.lyapunov.periods", 2.5, "field 'verdict.lyapunov.periods' must be an integer >= 0"),
+    ("verdict.budget.periods", "all", "field 'verdict.budget.periods' must be null or a finite"),
     ("imbalance.sun_rms", -3.0, "field 'imbalance.sun_rms'"),
     ("mesh_frequency_hz", "1500", "field 'mesh_frequency_hz' must be a finite number > 0"),
     ("torque", True, "field 'torque' must be a finite number, got True"),
@@ -103,7 +107,7 @@ DAMAGE = [   # (field, value written, what the message says)
     ("notes", "none", "field 'notes' must be a list, got 'none'"),
     ("format", "other", "field 'format' must be one of 'gearbif-map-point'"),
     ("cost", [], "field 'cost' must be an object"),
-    ("classification.period", 97, "field 'regime' must equal classification.regime/period"),
+    ("verdict.period", 97, "field 'period' must equal verdict.period (97), got 1"),
     ("deflection_margin.sun-planet1", "wide", "field 'deflection_margin.sun-planet1'"),
 ]
 
@@ -175,7 +179,7 @@ def test_refused_map_leaves_no_store_and_the_corrected_command_runs(tmp_path, cl
     """--torque 5000 lies beyond the stiffness table: refused before manifest.json is written."""
     out = tmp_path / "m"
     common = ["map", "example-load-dependent", "--mesh-frequency", "1500:1600:2", "--out", str(out),
-              "--transient", "2", "--periods", "3", "--lyapunov-periods", "0", "--workers", "0",
+              "--transient", "2", "--periods", "3", "--max-periods", "100", "--workers", "0",
               "--no-progress"]
     status, _, err = cli.run(*common, "--torque", "5000")
     assert status == 2 and err.count("\n") == 1
@@ -196,13 +200,16 @@ def test_refused_torque_in_an_existing_directory_leaves_it_empty(tmp_path, cli):
 
 
 @pytest.mark.parametrize("key,value,message", [
-    ("rtol", "x", "options.rtol' must be a finite number, got 'x'"),
-    ("periods", 2.5, "options.periods' must be an integer, got 2.5"),
+    ("verdict.rtol", "x", "options.verdict.rtol' must be a finite number, got 'x'"),
+    ("verdict.record_periods", 2.5, "options.verdict.record_periods' must be an integer, got 2.5"),
+    ("verdict.thresholds.n_sigma", [], "options.verdict.thresholds.n_sigma' must be a finite"),
+    ("verdict.budget", 9, "options.verdict' has unknown option(s) budget"),
+    ("verdict", [], "options.verdict' must be an object"),
     ("torque_scaling", "yes", "options.torque_scaling' must be true or false"),
 ])
 def test_damaged_manifest_options(store, cli, key, value, message):
     manifest = json.loads((store / "manifest.json").read_text())
-    manifest["options"][key] = value
+    set_path(manifest["options"], key, value)
     (store / "manifest.json").write_text(json.dumps(manifest))
     status, _, err = cli.run("map", "--out", str(store), "--resume")
     assert status == 2 and err.count("\n") == 1 and message in err, err

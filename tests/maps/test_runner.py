@@ -1,9 +1,11 @@
-"""Stability-map runner: chains, resume after kill -9, Dask path, per-point quantities.
+"""Stability-map runner: chains of verdicts, resume after kill -9, Dask path, per-point quantities.
 
-One small map (rotational case, 4 frequencies x 2 torques, transient 100 and 20
-recorded periods, so 16 points) is computed once in this process as the
-reference; the other runs (a killed and resumed CLI run, a Dask cluster run,
-partial resumes) must reproduce every deterministic field of it exactly.
+One small map (rotational case, 4 frequencies x 2 torques, every point a
+regime verdict with transient 100 and 20 recorded periods, so 16 points) is
+computed once in this process as the reference; the other runs (a killed and
+resumed CLI run, a Dask cluster run, partial resumes) must reproduce every
+deterministic field of it exactly, and every point is the verdict
+``classify_operating_point`` gives from the same start.
 """
 
 from __future__ import annotations
@@ -22,17 +24,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gearbif.analysis.verdict import VerdictOptions, classify_operating_point
 from gearbif.cli import main as cli_main
 from gearbif.maps import MapGrid, MapOptions, compute_map, compute_point, deterministic_fields, read_map
 from gearbif.maps.store import StoreError, load_points, point_filename
 from gearbif.model.casefile import dumps_case, load_case
+from gearbif.sweeps.verdicts import REGIMES, verdict_record
 
 CASE = "masoumi2015-rotational"
 FREQ, TORQUE = "1000:3000:4", "500:1130:2"
 # the machinery tests compute every point (the torque-scaling shortcut has its own tests)
-OPTS = MapOptions(transient_periods=100, periods=20, lyapunov_periods=0, torque_scaling=False)
-CLI_OPTS = ["--transient", "100", "--periods", "20", "--lyapunov-periods", "0",
-            "--no-torque-scaling"]
+VERDICT = VerdictOptions(transient_periods=100, record_periods=20)
+OPTS = MapOptions(verdict=VERDICT, torque_scaling=False)
+CLI_OPTS = ["--transient", "100", "--periods", "20", "--no-torque-scaling"]
 N_POINTS = 16
 
 
@@ -79,8 +83,9 @@ def test_reference_map_structure(reference, grid, case):
                 assert p["torque"] == grid.torque[ti]
                 assert p["chain_position"] == k
                 assert p["start"] == ("equilibrium" if k == 0 else "previous")
-                assert p["status"] == "ok" and p["regime"] in (
-                    "periodic", "quasiperiodic", "chaotic", "not_settled")
+                assert p["status"] == "ok" and p["regime"] in REGIMES
+                assert (p["regime"], p["period"], p["symmetry"]) == tuple(
+                    p["verdict"][k] for k in ("regime", "period", "symmetry"))
                 assert 0.0 <= p["contact_loss_overall"] <= 1.0
                 losses = list(p["contact_loss"].values())
                 assert max(losses) <= p["contact_loss_overall"] <= min(1.0, sum(losses)) + 1e-15
@@ -92,26 +97,37 @@ def test_reference_map_structure(reference, grid, case):
     assert pts[(0, "up", 0)]["final_state"] != pts[(0, "down", 0)]["final_state"]
     json.dumps(reference.to_dict(), allow_nan=False)
     first = reference.to_dict()["points"][0]
-    assert {"mesh_frequency_hz", "torque", "direction", "regime", "rms"} <= set(first)
+    assert {"mesh_frequency_hz", "torque", "direction", "regime", "rms", "verdict"} <= set(first)
     assert "final_state" not in first
 
 
-def test_point_matches_a_direct_simulation(reference, case, grid):
-    """The first point of a chain is simulate() from the equilibrium; its RMS and contact data agree."""
-    from gearbif import simulate
+def test_map_points_are_the_verdicts_of_classify_operating_point(reference, case, grid):
+    """The first point of a chain is the verdict from the equilibrium, the next one the verdict
+    from its final state: the same verdict dict (minus the wall-clock times), and the RMS,
+    contact and final state of the verdict's recorded response."""
+    pts = by_key(reference.points)
+    start = None
+    for fi in (0, 1):
+        p = pts[(1, "up", fi)]
+        v = classify_operating_point(case, grid.mesh_frequency_hz[fi], torque=grid.torque[1],
+                                     options=VERDICT, initial_state=start)
+        assert p["verdict"] == verdict_record(v)[0]
+        assert p["start"] == ("equilibrium" if start is None else "previous")
+        rec = v.record
+        assert p["rms"] == rec.rms("sun.u") and p["peak_to_peak"] == rec.peak_to_peak("sun.u")
+        assert p["final_state"] == {"q": rec.final_q.tolist(), "v": rec.final_v.tolist()}
+        fr = rec.contact_fractions()
+        assert p["contact_loss"] == {m: 1.0 - fr[m]["drive"] for m in fr}
+        start = (rec.final_q, rec.final_v)      # the next point continues from here
 
-    p = by_key(reference.points)[(1, "up", 0)]
-    sim = simulate(case, grid.mesh_frequency_hz[0], torque=grid.torque[1], transient_periods=100,
-                   periods=20)
-    assert p["rms"] == sim.rms("sun.u") and p["peak_to_peak"] == sim.peak_to_peak("sun.u")
-    assert p["final_state"]["q"] == sim.final_q.tolist()
-    fr = sim.contact_fractions()
-    assert p["contact_loss"] == {m: 1.0 - fr[m]["drive"] for m in fr}
-    # the next point continues from this one's final state
-    nxt = by_key(reference.points)[(1, "up", 1)]
-    sim2 = simulate(case, grid.mesh_frequency_hz[1], torque=grid.torque[1], transient_periods=100,
-                    periods=20, initial_state=(sim.final_q, sim.final_v))
-    assert nxt["rms"] == sim2.rms("sun.u")
+
+def test_default_map_options_are_the_verdict_defaults(case):
+    """A map point with default options is the verdict of ``classify_operating_point`` with
+    default options (what ``gearbif classify`` uses) at the same start."""
+    assert MapOptions().verdict == VerdictOptions()
+    p = compute_point(dumps_case(case), 1900.0, 1130.0, None, MapOptions())
+    v = classify_operating_point(case, 1900.0)
+    assert p["verdict"] == verdict_record(v)[0] and p["regime"] == v.regime
 
 
 def test_compute_point_is_deterministic(case, grid, reference):
@@ -199,7 +215,7 @@ def test_killed_cli_run_resumes_without_recomputing(reference, tmp_path, capsys,
     assert len({r["cost"]["computation_id"] for r in records.values()}) == N_POINTS
     assert_same_map(list(records.values()), reference)  # = the uninterrupted map, exactly
     for entry in resumed["points"]:
-        assert {"mesh_frequency_hz", "torque", "direction", "regime", "rms"} <= set(entry)
+        assert {"mesh_frequency_hz", "torque", "direction", "regime", "rms", "verdict"} <= set(entry)
 
     # a finished map: --resume --json prints the same map and computes nothing
     status = cli_main.main(["map", "--out", str(d), "--resume", "--json"])
@@ -226,51 +242,53 @@ def test_dask_cluster_gives_the_same_map(reference, case, grid, tmp_path):
     assert_same_map(res.points, reference)
 
 
-# --------------------------------------------------------------------------- Lyapunov evidence
-@pytest.mark.slow
-def test_point_lyapunov_and_classification_evidence(case, grid):
-    from gearbif.analysis.lyapunov import gear_lyapunov
-    from gearbif.integrate.simulate import simulate
-
-    opts = MapOptions(transient_periods=100, periods=20, lyapunov_periods=10, torque_scaling=False)
-    f, t = grid.mesh_frequency_hz[1], grid.torque[1]
-    p = compute_point(dumps_case(case), f, t, None, opts)
-    json.dumps(p, allow_nan=False)
-    sim = simulate(case, f, torque=t, transient_periods=100, periods=20)
-    lyap = gear_lyapunov(case, f, torque=t, m=1, transient_periods=0, periods=10,
-                         initial_state=(sim.final_q, sim.final_v), seed=0)
-    assert p["lyapunov"]["largest"] == lyap.largest and p["lyapunov"]["status"] == "ok"
-    assert p["lyapunov"]["per_period"] == pytest.approx(lyap.largest / f, rel=1e-14)
-    ev = p["classification"]["evidence"]
-    assert ev["lyapunov_per_period"] == pytest.approx(lyap.largest / f, rel=1e-14)
-    assert ev["lyapunov_sign"] in ("positive", "zero", "negative")
-    # a negative exponent and a repeating section cannot be called chaotic
-    if lyap.largest < 0 and p["period"] is not None:
-        assert p["regime"] == "periodic"
-    assert math.isfinite(p["cost"]["seconds"]) and "lyapunov" in p["cost"]
-    assert np.isfinite(p["rms"])
+# --------------------------------------------------------------------------- verdict evidence
+def test_point_verdict_evidence_and_imbalance(reference, case, grid):
+    """A periodic point is periodic by a converged, stable shooting orbit the trajectory
+    approached; the imbalance is that of the recorded response."""
     from gearbif.analysis.imbalance import imbalance
 
-    direct = imbalance(sim, case)
+    p = by_key(reference.points)[(1, "up", 1)]
+    json.dumps(p, allow_nan=False)
+    v = p["verdict"]
+    assert v["regime"] == "periodic" and v["rule"] == "P", v["reasons"]
+    orbit = v["orbit"]
+    assert orbit["converged"] and orbit["stable"] and orbit["max_multiplier"] < 1
+    assert orbit["distance_after"] <= orbit["distance"] or orbit["distance_after"] <= 1e-7
+    assert all(abs(complex(*m)) <= orbit["max_multiplier"] + 1e-12 for m in orbit["multipliers"])
+    budget = v["budget"]
+    assert budget["evidence_periods"] <= VERDICT.max_periods and "wall_seconds" not in budget
+    assert math.isfinite(p["cost"]["seconds"]) and "wall_seconds" in p["cost"]["verdict"]
+    prev = by_key(reference.points)[(1, "up", 0)]["final_state"]
+    rec = classify_operating_point(case, grid.mesh_frequency_hz[1], torque=grid.torque[1],
+                                   options=VERDICT,
+                                   initial_state=(np.array(prev["q"]), np.array(prev["v"]))).record
+    direct = imbalance(rec, case)
     assert p["imbalance"]["symmetry_index"] == direct.symmetry_index
     # the sun's translations are locked in this case: no force on its bearing
     assert p["imbalance_rms"] == direct.bearings["sun"].rms == 0.0
+    assert p["symmetry"] == "not applicable"
 
 
 # --------------------------------------------------------------------------- a failed point
 def test_failed_point_is_recorded_as_failed_and_not_continued_from(case, monkeypatch):
-    """A simulation cut short by its step limit: status with where, no number, no end state."""
-    import dataclasses
+    """An integration cut short by its step limit: status with where, no number, no end state."""
+    from gearbif.analysis import dynamics
 
-    real = MapOptions.simulation_options
-    monkeypatch.setattr(MapOptions, "simulation_options",
-                        lambda self: dataclasses.replace(real(self), max_steps=200))
+    real = dynamics.GearDynamics.__init__
+    monkeypatch.setattr(dynamics.GearDynamics, "__init__",
+                        lambda self, *a, **k: real(self, *a, **{**k, "max_steps": 200}))
     p = compute_point(dumps_case(case), 2000.0, 1130.0, None, OPTS)
     json.dumps(p, allow_nan=False)
-    assert p["status"].startswith("maximum number of steps reached at t = ")
-    assert "in the transient" in p["status"]
+    assert p["status"].startswith("failed: transient: maximum number of steps reached")
     measured = ("rms", "peak_to_peak", "contact", "contact_loss", "contact_loss_overall",
-                "regime", "classification", "imbalance", "deflection_margin")
+                "imbalance", "imbalance_rms", "deflection_margin")
     assert all(p[k] is None for k in measured)
+    assert p["regime"] == "undetermined" and "integration failed" in p["verdict"]["reasons"][0]
     assert p["final_state"] is None          # the next point starts from the equilibrium
-    assert any(n.startswith("simulation failed: maximum number of steps") for n in p["notes"])
+    assert any(n.startswith("verdict failed: failed: transient: maximum number of steps")
+               for n in p["notes"])
+    from gearbif.maps.point_file import check_point_record
+
+    check_point_record({**p, "torque_index": 0, "direction": "up", "frequency_index": 0,
+                        "chain_position": 0, "sun_speed_rpm": None}, 4)

@@ -10,6 +10,7 @@ import os
 
 import pytest
 
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.cli import main as cli_main
 from gearbif.maps import store as store_mod
 from gearbif.maps.grid import (MapGrid, mesh_frequency_from_rpm, parse_range, range_values,
@@ -33,17 +34,25 @@ def manifest_for(case, grid, options=None):
                         ["test"])
 
 
+FAILED_VERDICT = {"status": "failed: made up by a test", "regime": "undetermined", "period": None,
+                  "symmetry": "not applicable", "confidence": 0.0, "rule": "-",
+                  "reasons": ["the integration failed: made up by a test"], "contradictions": [],
+                  "lyapunov": None, "orbit": None, "unstable_orbits": [], "section": None,
+                  "measures": {}, "budget": {}}
+
+
 def record(ti, d, fi, n_frequencies=3, **extra):
-    """A complete point record (of a failed simulation: no measurements) that loads."""
+    """A complete point record (of a failed verdict: no measurements) that loads."""
     position = fi if d == "up" else n_frequencies - 1 - fi
-    rec = {"format": "gearbif-map-point", "torque_index": ti, "direction": d,
+    rec = {"format": "gearbif-map-point", "format_version": 2, "torque_index": ti, "direction": d,
            "frequency_index": fi, "chain_position": position, "mesh_frequency_hz": 1000.0 + fi,
            "torque": 1130.0, "sun_speed_rpm": None,
            "start": "equilibrium" if position == 0 else "previous",
            "status": "failed: made up by a test", "rms": 1e-6, "notes": [], "cost": {},
-           "final_state": None}
-    for key in ("peak_to_peak", "contact", "contact_loss", "contact_loss_overall", "regime",
-                "period", "classification", "lyapunov", "imbalance", "imbalance_rms"):
+           "final_state": None, "regime": "undetermined", "period": None,
+           "symmetry": "not applicable", "verdict": FAILED_VERDICT}
+    for key in ("peak_to_peak", "contact", "contact_loss", "contact_loss_overall", "imbalance",
+                "imbalance_rms", "deflection_margin", "scaled_from_torque", "scale_factor"):
         rec[key] = None
     return {**rec, **extra}
 
@@ -162,7 +171,7 @@ def test_manifest_identity_and_refusals(tmp_path, case):
     with MapStore.open(d, manifest_for(case, grid)):
         pass
     m = read_manifest(d)
-    assert m["format"] == "gearbif-map-store" and m["format_version"] == 1
+    assert m["format"] == "gearbif-map-store" and m["format_version"] == 2
     assert m["case_toml"] == dumps_case(case) and m["grid"] == grid.to_dict()
     assert m["options"] == MapOptions().to_dict() and m["command_line"] == ["test"]
     assert "gearbif_version" in m and "created" in m
@@ -179,7 +188,8 @@ def test_manifest_identity_and_refusals(tmp_path, case):
     refused(manifest_for(case, other_grid), True, "differs in grid (mesh_frequency_hz)")
     other_t = MapGrid.from_specs(case, mesh_frequency="1000:2000:3", torque="500:1200:2")
     refused(manifest_for(case, other_t), True, "differs in grid (torque)")
-    refused(manifest_for(case, grid, MapOptions(periods=20)), True, "differs in options (periods)")
+    refused(manifest_for(case, grid, MapOptions(verdict=VerdictOptions(record_periods=20))), True,
+            "differs in options (verdict)")
     refused(manifest_for(case.with_(sun_torque=100.0), grid), True, "differs in case")
     # the same grid written differently is the same grid
     same = MapGrid.from_specs(case, mesh_frequency="1e3:2e3:3", torque="5e2:1130:2")
@@ -280,7 +290,9 @@ def test_rpm_refused_without_tooth_numbers(case):
     (["--mesh-frequency", "1000:3000:4", "--torque", "1130", "--out", "{d}"], "CASE is required"),
     (["--out", "{d}", "--resume"], "no map here"),
     ([CASE, "--mesh-frequency", "1000:3000:4", "--torque", "1130", "--out", "{d}", "--periods", "0"],
-     "options.periods"),
+     "verdict.record_periods: must be an integer >= 1"),
+    ([CASE, "--mesh-frequency", "1000:3000:4", "--torque", "1130", "--out", "{d}",
+      "--max-periods", "-5"], "verdict.max_periods: must be an integer >= 0"),
     ([CASE, "--mesh-frequency", "1000:3000:4", "--torque", "1130", "--out", "{d}", "--workers", "-1"],
      "--workers"),
     (["no-such-case", "--mesh-frequency", "1000:3000:4", "--torque", "1130", "--out", "{d}"],
@@ -301,14 +313,14 @@ def test_cli_refuses_mismatched_store_before_computing(tmp_path, capsys, case, m
     monkeypatch.delenv("GEARBIF_DEBUG", raising=False)
     d = tmp_path / "m"
     grid = MapGrid.from_specs(case, mesh_frequency="1000:3000:4", torque="500:1130:2")
-    opts = MapOptions(transient_periods=100, periods=20)
+    opts = MapOptions(verdict=VerdictOptions(transient_periods=100, record_periods=20))
     with MapStore.open(d, manifest_for(case, grid, opts)):
         pass
     def argv(torque="500:1130:2", *extra):
         return ["map", CASE, "--mesh-frequency", "1000:3000:4", "--torque", torque, "--out", str(d),
                 "--transient", "100", "--periods", "20", "--no-progress", *extra]
 
-    for args, fragment in ((argv("500:1130:2", "--resume", "--periods", "30"), "differs in options (periods)"),
+    for args, fragment in ((argv("500:1130:2", "--resume", "--periods", "30"), "differs in options (verdict)"),
                            (argv(), "use --resume"),
                            (argv("500:1130:3", "--resume"), "differs in grid (torque)")):
         status = cli_main.main(args)
@@ -320,3 +332,19 @@ def test_cli_refuses_mismatched_store_before_computing(tmp_path, capsys, case, m
     out, err = capsys.readouterr()
     assert status == 2 and "differs in grid (mesh_frequency_hz)" in err and len(err.strip().splitlines()) == 1
     assert list((d / "points").iterdir()) == []
+
+
+def test_a_store_of_the_old_format_is_refused_in_one_line(tmp_path, case, cli):
+    """Version 1 stores (regimes of the old classifier) are refused, not read or converted."""
+    grid = MapGrid.from_specs(case, mesh_frequency="1000:2000:3", torque="1130")
+    d = tmp_path / "old"
+    with MapStore.open(d, manifest_for(case, grid)) as st:
+        st.write_point(record(0, "up", 0))
+    manifest = json.loads((d / "manifest.json").read_text())
+    manifest["format_version"] = 1
+    (d / "manifest.json").write_text(json.dumps(manifest))
+    status, out, err = cli.run("map", "--out", str(d), "--resume")
+    assert status == 2 and out == "" and err.count("\n") == 1
+    assert "format version 1" in err and "compute the map again into a new --out" in err
+    status, _, err = cli.run("report", str(d), "--out", str(tmp_path / "r.html"))
+    assert status == 2 and "format version 1" in err and err.count("\n") == 1

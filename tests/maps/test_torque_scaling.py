@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.maps import compute_map
 from gearbif.maps.grid import MapGrid
 from gearbif.maps.point import MapOptions
 from gearbif.model import load_case
 
-BASE = dict(transient_periods=100, periods=20, lyapunov_periods=0, rtol=1e-10)
+BASE = dict(verdict=VerdictOptions(transient_periods=100, record_periods=20, rtol=1e-10))
 
 
 def _maps(tmp_path, name, freq, torque):
@@ -31,9 +32,18 @@ def test_scaled_rows_equal_computed_rows(tmp_path):
         assert (a["torque"], a["direction"], a["mesh_frequency_hz"]) == (
             b["torque"], b["direction"], b["mesh_frequency_hz"])
         assert a["rms"] == pytest.approx(b["rms"], rel=1e-7)
-        assert a["regime"] == b["regime"]
+        assert (a["regime"], a["period"], a["symmetry"]) == (b["regime"], b["period"], b["symmetry"])
         if a["torque"] != 1130.0:
             assert a["scaled_from_torque"] == 1130.0 and b["scaled_from_torque"] is None
+            # a scaled point carries the verdict of the point it is scaled from
+            ref = scaled.point(grid.torque.index(1130.0), a["direction"], a["frequency_index"])
+            lam = a["scale_factor"]
+            same = lambda v: {k: x for k, x in v.items() if k not in ("torque", "measures")}  # noqa: E731
+            assert same(a["verdict"]) == same(ref["verdict"]) and a["verdict"]["torque"] == a["torque"]
+            assert a["verdict"]["measures"]["rms_sun_u"] == pytest.approx(
+                lam * ref["verdict"]["measures"]["rms_sun_u"], rel=1e-14)
+            assert a["verdict"]["measures"]["rms_sun_u"] == pytest.approx(
+                b["verdict"]["measures"]["rms_sun_u"], rel=1e-7)
         np.testing.assert_allclose(a["final_state"]["q"], b["final_state"]["q"], rtol=1e-7,
                                    atol=1e-12)
 
@@ -60,7 +70,7 @@ def test_load_dependent_map_boundaries_move_with_torque_and_the_report_says_so(t
 
     case = load_case("example-load-dependent")
     grid = MapGrid.from_specs(case, torque="300:1130:2", mesh_frequency="2100:2500:3")
-    res = compute_map(case, grid, MapOptions(transient_periods=200, periods=30, lyapunov_periods=0),
+    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(record_periods=30)),
                       tmp_path / "m", workers=0, progress=False)
     loss = {(p["torque"], p["mesh_frequency_hz"]): max(p["contact_loss"].values())
             for p in res.points if p["direction"] == "up"}

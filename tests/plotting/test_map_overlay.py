@@ -3,18 +3,19 @@
 import numpy as np
 
 from gearbif.bifurcation.fold_curve import FoldCurve
+from gearbif.analysis.verdict import VerdictOptions
 from gearbif.maps import compute_map
 from gearbif.maps.grid import MapGrid
 from gearbif.maps.point import MapOptions
 from gearbif.model import load_case
 from gearbif.plotting.report import build_report
-from gearbif.plotting.report_sections import map_figures
+from gearbif.plotting.report_maps import map_figures
 
 
 def test_fold_curve_is_drawn_on_the_map(tmp_path):
     case = load_case("masoumi2015-rotational")
     grid = MapGrid.from_specs(case, torque="500:1130:2", mesh_frequency="1550:1850:3")
-    mr = compute_map(case, grid, MapOptions(transient_periods=50, periods=10, lyapunov_periods=0),
+    mr = compute_map(case, grid, MapOptions(verdict=VerdictOptions(transient_periods=50, record_periods=10)),
                      tmp_path / "m", workers=0, progress=False)
     # a vertical fold curve (the paper case is torque-proportional: folds do not move)
     curve = FoldCurve("masoumi2015-rotational", "fold", 1, np.full(5, 1600.5),

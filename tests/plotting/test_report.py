@@ -116,10 +116,11 @@ def test_numbers_beside_as_json(report, results):
     (s,) = doc["sweeps"]
     rms = [p["rms"] for p in s["points"]]
     assert rms == pytest.approx(np.concatenate([b.rms for b in sweep.branches]).tolist())
-    assert len(s["point_regimes"]["up"]) == len(sweep.values)
+    # a plain sweep and a plain simulation carry no regime, and the report invents none
+    assert s["verdict_options"] is None and all("verdict" not in p for p in s["points"])
     (ex,) = doc["examples"]
     assert ex["summary"]["rms"] == pytest.approx(sim.rms("sun.u"))
-    assert ex["shown"] and ex["regime"] in ("periodic", "quasiperiodic", "chaotic", "not_settled")
+    assert ex["shown"] and ex["verdict"] is None
 
 
 def _chromium(*args, timeout=45):
@@ -201,14 +202,17 @@ def test_cli_report(results, tmp_path, capsys):
 
 
 def test_run_pipeline_tiny(tmp_path):
-    """run_analysis end to end on the 4-DOF case with tiny settings; the run folder reports again."""
+    """run_analysis end to end on the 4-DOF case with tiny settings; the run folder reports again.
+
+    The examples are the verdicts of sweep points computed again from the same start: the
+    identical verdict the sweep stored."""
+    from gearbif.io import load_result
     from gearbif.pipeline import RunOptions, run_analysis
 
-    opts = RunOptions(band=(1600.0, 2400.0), points=5, transient_periods=40, periods=20,
-                      map_points=3, map_torque_factors=(1.0,), map_transient_periods=30,
-                      map_periods=10, map_lyapunov_periods=10, continuation_steps=3,
-                      max_examples=2, example_transient_periods=10, example_periods=20,
-                      example_lyapunov_periods=20)
+    opts = RunOptions(band=(1600.0, 2400.0), points=5, transient_periods=40, max_periods=500,
+                      record_periods=20, map_points=3, map_torque_factors=(1.0,),
+                      map_transient_periods=30, map_max_periods=300, map_record_periods=10,
+                      continuation_steps=3, max_examples=2)
     res = run_analysis("masoumi2015-rotational", tmp_path / "run", workers=1, options=opts,
                        progress=False)
     run = json.loads((tmp_path / "run" / "run.json").read_text())
@@ -216,9 +220,111 @@ def test_run_pipeline_tiny(tmp_path):
     assert run["options"]["points"] == 5 and res.files["sweep"] == "sweep.npz"
     for key in ("modes", "sweep", "map", "branch"):
         assert (tmp_path / "run" / res.files[key]).exists(), key
-    assert 1 <= len(res.files["examples"]) <= 2
+    assert 1 <= len(res.files["examples"]) <= 2 and not res.notes
+    sweep = load_result(tmp_path / "run" / "sweep.npz")
+    assert sweep.verdict_options == opts.verdict_options()
+    for ex in run["files"]["examples"]:
+        _, direction, _, i = ex["selected_from"]["point"].split()
+        assert ex["verdict"] == sweep.branch(direction).verdicts[int(i)]
+    digest = run["summary"]["sweep_verdicts"]
+    assert sum(digest["counts"].values()) == 10 and sum(run["summary"]["map"]["counts"].values()) == 6
     again = build_report([tmp_path / "run"], tmp_path / "again.html")
     first = json.loads(Path(res.report).with_suffix(".json").read_text())
     assert list(again.sections) == first["sections"]
     assert {"Speed × torque map", "Continuation and bifurcations",
             "Regimes and example responses"} <= set(again.sections)
+
+
+def _text(path) -> str:
+    t = re.sub(r"<[^>]+>", " ", Path(path).read_text(encoding="utf-8"))
+    return html.unescape(re.sub(r"\s+", " ", t))
+
+
+@pytest.fixture(scope="module")
+def unresolved_maps(tmp_path_factory):
+    """Two real maps with budgets too small to decide: undetermined and not settled points.
+
+    Translational case, evidence budget 100 periods: lambda_1 cannot be estimated yet
+    (undetermined); rotational case without shooting and no evidence budget: the samples
+    of a 40-period probe do not pass the drift check (not settled)."""
+    from gearbif.analysis.verdict import VerdictOptions
+    from gearbif.maps import MapGrid, MapOptions, compute_map
+
+    out = tmp_path_factory.mktemp("unresolved")
+    case = load_case("masoumi2015-translational")
+    grid = MapGrid.from_specs(case, torque="1130", mesh_frequency="4000:5000:2")
+    und = compute_map(case, grid, MapOptions(verdict=VerdictOptions(
+        max_periods=100, record_periods=10, samples_per_period=40)), out / "u", workers=0,
+        progress=False)
+    rot = load_case("masoumi2015-rotational")
+    grid = MapGrid.from_specs(rot, torque="1130", mesh_frequency="1700:1900:2")
+    ns = compute_map(rot, grid, MapOptions(verdict=VerdictOptions(
+        transient_periods=0, probe_periods=40, block_periods=50, max_periods=0, shooting=False,
+        record_periods=5,
+        samples_per_period=20)), out / "n", workers=0, progress=False)
+    return und, ns
+
+
+def test_undetermined_points_are_in_the_map_legend_and_explained_in_the_report(unresolved_maps,
+                                                                                tmp_path):
+    from gearbif.plotting.report_maps import map_figures
+    from gearbif.plotting.report_regimes import REGIME_HATCHES, regime_colour
+    from gearbif.sweeps.verdicts import verdict_label
+
+    und, ns = unresolved_maps
+    assert {p["regime"] for p in und.points} == {"undetermined"}
+    assert {p["regime"] for p in ns.points} == {"not_settled"}
+    assert "undetermined" in map_figures(und, "u")[0].legend
+    assert "not settled" in map_figures(ns, "n")[0].legend
+    assert regime_colour(("undetermined", None)) != regime_colour(("not_settled", None))
+    assert set(REGIME_HATCHES) == {"undetermined", "not_settled"}
+    rep = build_report([und, ns], tmp_path / "r.html")
+    text = _text(rep.path)
+    for p in und.points + ns.points:     # every point listed with the reason its verdict gives
+        row = (f"{verdict_label(p['verdict'])} {p['direction']} {p['mesh_frequency_hz']:g} "
+               f"{p['torque']:g} {p['verdict']['budget']['evidence_periods']} "
+               f"{' '.join(p['verdict']['reasons'])}")
+        assert row in text, row
+    doc = json.loads(Path(rep.json_path).read_text())
+    assert [m["points"][0]["verdict"]["reasons"] for m in doc["maps"]] == [
+        und.points[0]["verdict"]["reasons"], ns.points[0]["verdict"]["reasons"]]
+
+
+def test_the_report_never_classifies(unresolved_maps, tmp_path, monkeypatch):
+    """Building a report runs no verdict, no classifier: every regime shown is stored."""
+    import gearbif.analysis.verdict as verdict
+
+    def must_not_run(*a, **k):
+        raise AssertionError("the report computed a verdict")
+
+    for name in ("classify_operating_point", "assess", "decide"):
+        monkeypatch.setattr(verdict, name, must_not_run)
+    build_report(list(unresolved_maps), tmp_path / "r.html")
+
+
+def test_coexisting_attractors_are_listed_with_their_own_evidence(tmp_path):
+    from gearbif.analysis.verdict import VerdictOptions
+
+    sweep = frequency_sweep("masoumi2015-rotational", 1650.0, 1900.0, 3, "both", progress=False,
+                            verdict=VerdictOptions(transient_periods=100, record_periods=20))
+    merged = sweep.coexisting_attractors()
+    assert merged and all(c["coexisting"] for c in merged)
+    rep = build_report([sweep], tmp_path / "r.html")
+    text = _text(rep.path)
+    assert "coexisting attractors and disagreeing chains" in text
+    for c in merged:
+        for a in c["attractors"]:
+            assert f"{c['mesh_frequency_hz']:.6g} {c['torque']:.6g} coexisting {a['directions'][0]} " \
+                   f"{a['label']}" in text
+            assert " ".join(a["reasons"]) in text
+    doc = json.loads(Path(rep.json_path).read_text())
+    assert doc["sweeps"][0]["coexisting_attractors"] == merged
+
+
+def test_one_colour_per_regime_key():
+    from gearbif.plotting.report_regimes import ORDER, regime_colour
+
+    keys = [("periodic", k) for k in range(1, 6)] + [(r, None) for r in ORDER if r != "periodic"]
+    colours = [regime_colour(k) for k in keys]
+    assert len(set(colours)) == len(colours)          # period 1 and period 2 included
+    assert regime_colour(("periodic", 9)) == regime_colour(("periodic", 5))

@@ -21,10 +21,12 @@ import pytest
 
 import gearbif.sweeps.sweep as sweep_mod
 from gearbif import SimulationOptions, build_model, load_case, simulate
+from gearbif.analysis.verdict import VerdictOptions, classify_operating_point
 from gearbif.io.results import results_equal
 from gearbif.model.case import CaseError
 from gearbif.sweeps import (frequency_sweep, frequency_sweep_spec, parallel_sweeps,
                             torque_sweep)
+from gearbif.sweeps.verdicts import verdict_record
 
 CASE = "masoumi2015-rotational"
 OPTS = SimulationOptions(transient_periods=200, periods=20)
@@ -296,3 +298,127 @@ def test_checkpoint_of_another_sweep_is_refused(tmp_path):
     with pytest.raises(CaseError, match="not a gearbif sweep checkpoint"):
         frequency_sweep(CASE, 3000.0, 3100.0, 2, options=opts, progress=False,
                         checkpoint=tmp_path / "junk.ckpt")
+
+
+# --------------------------------------------------------------------------- sweeps with verdicts
+VERDICT = VerdictOptions(transient_periods=100, record_periods=20)
+
+
+@pytest.fixture(scope="module")
+def verdict_band():
+    """Up and down across the first resonance with a verdict at every point: 1650-1900 Hz."""
+    return frequency_sweep(CASE, 1650.0, 1900.0, 3, "both", verdict=VERDICT, progress=False)
+
+
+def test_a_one_point_sweep_with_a_verdict_is_classify_operating_point(model):
+    s = frequency_sweep(model, 1800.0, 1900.0, 1, verdict=VERDICT, progress=False)
+    b = s.branch("up")
+    v = classify_operating_point(model, 1800.0, options=VERDICT)
+    assert b.verdicts == (verdict_record(v)[0],)
+    rec = v.record
+    assert b.rms[0] == rec.rms("sun.u") and b.peak_to_peak[0] == rec.peak_to_peak("sun.u")
+    assert np.array_equal(b.poincare[0], rec.coordinate("sun.u")[::rec.samples_per_period])
+    assert np.array_equal(b.final_q[0], rec.final_q) and b.status == ("ok",)
+    assert s.options.periods == VERDICT.record_periods and s.verdict_options == VERDICT
+    assert s.to_dict()["points"][0]["verdict"] == b.verdicts[0]
+
+
+def test_verdict_sweep_points_chain_along_the_branch(verdict_band, model):
+    """Every point is the verdict from the previous point's final state (the first from the
+    equilibrium); the down branch lands on the upper attractor of the softening resonance."""
+    for b in verdict_band.branches:
+        start = None
+        for i in range(len(b)):
+            v = classify_operating_point(model, b.mesh_frequency_hz[i], options=VERDICT,
+                                         initial_state=start)
+            assert b.verdicts[i] == verdict_record(v)[0], (b.direction, i)
+            assert b.start[i] == ("equilibrium" if i == 0 else "previous")
+            start = (b.final_q[i], b.final_v[i])
+    assert all(v["regime"] == "periodic" and v["rule"] == "P"
+               for b in verdict_band.branches for v in b.verdicts)
+
+
+def test_coexisting_attractors_of_a_verdict_sweep(verdict_band):
+    """At 1775 Hz (inside the hysteresis band) up and down reach two period-1 orbits whose
+    RMS differ by more than 5 %: two attractors, each with its own evidence."""
+    up, down = verdict_band.branch("up"), verdict_band.branch("down")
+    merged = verdict_band.coexisting_attractors()
+    assert merged, "the sweep crosses the hysteresis band"
+    for c in merged:
+        i = list(up.mesh_frequency_hz).index(c["mesh_frequency_hz"])
+        j = list(down.mesh_frequency_hz).index(c["mesh_frequency_hz"])
+        assert abs(up.rms[i] - down.rms[j]) > 0.05 * max(up.rms[i], down.rms[j])
+        assert c["coexisting"] and [a["directions"] for a in c["attractors"]] == [["up"], ["down"]]
+        assert [a["rms"] for a in c["attractors"]] == [up.rms[i], down.rms[j]]
+        assert all(a["max_multiplier"] < 1 and a["rule"] == "P" for a in c["attractors"])
+    # where the two branches agree within 5 % nothing is listed
+    agree = [f for f, a, b in zip(up.mesh_frequency_hz, up.rms, down.rms[::-1])
+             if abs(a - b) <= 0.05 * max(a, b)]
+    assert not {c["mesh_frequency_hz"] for c in merged} & set(agree)
+    assert verdict_band.to_dict()["coexisting_attractors"] == merged
+
+
+def test_a_verdict_sweep_saves_and_loads_with_its_verdicts(verdict_band, tmp_path):
+    from gearbif.io import load_result, save_result
+
+    save_result(verdict_band, tmp_path / "s.npz")
+    back = load_result(tmp_path / "s.npz")
+    assert results_equal(back, verdict_band) and back.verdict_options == VERDICT
+
+
+def test_a_plain_sweep_carries_no_regime_and_a_verdict_sweep_takes_no_options(model):
+    plain = frequency_sweep(model, 3000.0, 3100.0, 2, options=SimulationOptions(transient_periods=5,
+                                                                                periods=3),
+                            progress=False)
+    assert plain.branch("up").verdicts is None and plain.verdict_options is None
+    assert "verdict" not in plain.to_dict()["points"][0] and plain.coexisting_attractors() == []
+    with pytest.raises(CaseError, match="give verdict options only"):
+        frequency_sweep_spec(model, 3000.0, 3100.0, 2, options=OPTS, verdict=VERDICT)
+    with pytest.raises(CaseError, match="verdict: expected VerdictOptions"):
+        frequency_sweep_spec(model, 3000.0, 3100.0, 2, verdict={"max_periods": 10})
+
+
+def test_verdict_sweep_checkpoint_resumes_identically_and_refuses_damage(verdict_band, tmp_path,
+                                                                         monkeypatch):
+    path = tmp_path / "v.ckpt"
+    real = sweep_mod.classify_operating_point
+    calls = {"n": 0}
+
+    def interrupted(*a, **k):
+        calls["n"] += 1
+        if calls["n"] > 4:           # the up branch (3) and one point of the down branch
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(sweep_mod, "classify_operating_point", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        frequency_sweep(CASE, 1650.0, 1900.0, 3, "both", verdict=VERDICT, progress=False,
+                        checkpoint=path)
+    monkeypatch.setattr(sweep_mod, "classify_operating_point", real)
+    lines = path.read_text().splitlines()
+    assert len(lines) == 1 + 4 and json.loads(lines[0])["sweep"]["verdict"] == VERDICT.to_dict()
+    resumed = frequency_sweep(CASE, 1650.0, 1900.0, 3, "both", verdict=VERDICT, progress=False,
+                              checkpoint=path)
+    assert resumed.counters["points_resumed"] == 4 and resumed.counters["points_computed"] == 2
+    assert results_equal(_strip_timing(resumed), _strip_timing(verdict_band))
+    # another budget is another sweep
+    with pytest.raises(CaseError, match="different sweep"):
+        frequency_sweep(CASE, 1650.0, 1900.0, 3, "both", progress=False, checkpoint=path,
+                        verdict=VerdictOptions(transient_periods=100, record_periods=20,
+                                               max_periods=100))
+    # a damaged stored verdict is refused in one line naming the point and the field
+    recs = [json.loads(x) for x in lines[1:]]
+    recs[1]["verdict"]["regime"] = "chaos"
+    path.write_text("\n".join([lines[0]] + [json.dumps(r) for r in recs]) + "\n")
+    with pytest.raises(CaseError) as err:
+        frequency_sweep(CASE, 1650.0, 1900.0, 3, "both", verdict=VERDICT, progress=False,
+                        checkpoint=path)
+    msg = str(err.value)
+    assert "\n" not in msg and "field 'verdict.regime' must be one of" in msg and "point 1" in msg
+
+
+@pytest.mark.slow
+def test_parallel_verdict_sweep_equals_serial(verdict_band):
+    spec = frequency_sweep_spec(CASE, 1650.0, 1900.0, 3, direction="both", verdict=VERDICT)
+    (par,) = parallel_sweeps([spec], workers=2, progress=False)
+    assert results_equal(_strip_timing(par), _strip_timing(verdict_band))

@@ -39,16 +39,21 @@ def register(subparsers) -> None:
                         help="local worker processes (default: all cores; 0: in this process)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (needs gearbif[dask])")
+    from gearbif.analysis.verdict import VerdictOptions
+
+    v = VerdictOptions()
     parser.add_argument("--transient", metavar="N", type=int, default=None,
-                        help="transient mesh periods per point (default 950)")
+                        help=f"transient mesh periods per point before the evidence "
+                             f"(default {v.transient_periods})")
+    parser.add_argument("--max-periods", metavar="N", type=int, default=None,
+                        help=f"evidence budget per point in mesh periods; a point it cannot "
+                             f"resolve is undetermined, with the reason (default {v.max_periods})")
     parser.add_argument("--periods", metavar="N", type=int, default=None,
-                        help="recorded mesh periods per point (default 50)")
+                        help=f"recorded mesh periods per point (default {v.record_periods})")
     parser.add_argument("--samples-per-period", metavar="N", type=int, default=None,
-                        help="samples per mesh period (default 100)")
+                        help=f"samples per recorded mesh period (default {v.samples_per_period})")
     parser.add_argument("--rtol", metavar="X", type=float, default=None,
-                        help="integrator relative tolerance (default 1e-8)")
-    parser.add_argument("--lyapunov-periods", metavar="N", type=int, default=None,
-                        help="mesh periods for the largest Lyapunov exponent (default 100; 0: off)")
+                        help=f"integrator relative tolerance (default {v.rtol:g})")
     parser.add_argument("--no-torque-scaling", action="store_true",
                         help="compute every torque even where the response is torque-proportional "
                              "(by default such rows are scaled from the largest torque and checked)")
@@ -57,9 +62,10 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-_OPTION_FLAGS = {"transient_periods": "transient", "periods": "periods",
-                 "samples_per_period": "samples_per_period", "rtol": "rtol",
-                 "lyapunov_periods": "lyapunov_periods"}
+_OPTION_FLAGS = {"transient_periods": "transient", "max_periods": "max_periods",
+                 "record_periods": "periods", "samples_per_period": "samples_per_period",
+                 "rtol": "rtol"}
+"""Verdict options (``MapOptions.verdict``) set by the command line."""
 
 
 def _inputs(args):
@@ -100,16 +106,20 @@ def _inputs(args):
     else:
         grid = MapGrid.from_dict(manifest["grid"])
     base = MapOptions().to_dict() if manifest is None else dict(manifest["options"])
+    if not isinstance(base.get("verdict", {}), dict):
+        raise CaseError(f"store '{args.out}': {MANIFEST} is damaged: field 'options.verdict' "
+                        "must be an object")
+    base["verdict"] = dict(base.get("verdict", {}))
     for key, flag in _OPTION_FLAGS.items():
         value = getattr(args, flag)
         if value is not None:
-            base[key] = value
+            base["verdict"][key] = value
     if args.no_torque_scaling:
         base["torque_scaling"] = False
     return case, grid, MapOptions.from_dict(base)
 
 
-_SYMBOLS = {"quasiperiodic": "Q", "chaotic": "C", "not_settled": "N"}
+_SYMBOLS = {"quasiperiodic": "Q", "chaotic": "C", "not_settled": "N", "undetermined": "U"}
 
 
 def _symbol(point: dict) -> str:
@@ -128,7 +138,7 @@ def _summary(result) -> str:
              f"points ({c['loaded']} loaded, {c['computed']} computed, {c['failed']} failed) "
              f"in {c['seconds']:.1f} s; status: {result.status}",
              "regime along increasing frequency: 1-9 period, P longer period, Q quasiperiodic, "
-             "C chaotic, N not settled, - unclassified, x failed, . not computed"]
+             "C chaotic, N not settled, U undetermined, x failed, . not computed"]
     f = result.grid.mesh_frequency_hz
     lines.append(f"frequency {f[0]:g} .. {f[-1]:g} Hz in {len(f)} points")
     by_key = {(p["torque_index"], p["direction"], p["frequency_index"]): p for p in result.points}
@@ -137,7 +147,25 @@ def _summary(result) -> str:
             row = "".join(_symbol(by_key[(ti, d, fi)]) if (ti, d, fi) in by_key else "."
                           for fi in range(len(f)))
             lines.append(f"T = {t:<10g} {d:<4} {row}")
+    lines += _explained(result)
     return "\n".join(lines)
+
+
+def _explained(result) -> list[str]:
+    """Why each undetermined / not settled point is so; the coexisting attractors."""
+    from gearbif.sweeps.verdicts import attractor_text
+
+    lines = []
+    for p in result.points:
+        if p.get("status") == "ok" and p.get("regime") in ("undetermined", "not_settled"):
+            reasons = (p.get("verdict") or {}).get("reasons") or ["(no reason stored)"]
+            lines.append(f"{p['regime']} at {p['mesh_frequency_hz']:g} Hz, T = {p['torque']:g} N m "
+                         f"({p['direction']}): {reasons[-1]}")
+    for c in result.coexisting_attractors():
+        kind = "coexisting attractors" if c["coexisting"] else "the sweeps disagree"
+        lines.append(f"{kind} at {c['mesh_frequency_hz']:g} Hz, T = {c['torque']:g} N m:")
+        lines += [f"  {attractor_text(a)}" for a in c["attractors"]]
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:

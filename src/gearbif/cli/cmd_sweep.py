@@ -38,6 +38,13 @@ def register(subparsers) -> None:
     parser.add_argument("--direction", default="up", choices=("up", "down", "both"),
                         help="sweep direction (default up); both: an up and a down branch")
     add_integration_options(parser, transient=950, periods=50)
+    parser.add_argument("--verdict", action="store_true",
+                        help="the regime verdict at every point (chained along the branch): "
+                             "--transient periods, then evidence up to --max-periods, then "
+                             "--periods recorded")
+    parser.add_argument("--max-periods", type=int, default=None, metavar="N",
+                        help="evidence budget per point of --verdict in mesh periods (default "
+                             "that of gearbif classify)")
     parser.add_argument("--poincare-every", type=int, default=1, metavar="K",
                         help="stroboscopic samples every K mesh periods (default 1)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
@@ -57,15 +64,24 @@ def _table(result) -> str:
 
     allv = [v for b in result.branches for v in b.rms]
     fac, unit = si_scale(allv, result.unit)
+    from gearbif.sweeps.verdicts import attractor_text, verdict_label
+
+    with_verdict = result.has_verdicts
+    budget = (f", evidence up to {result.verdict_options.max_periods} periods, regime verdict"
+              if with_verdict else "")
     lines = [f"case {result.case_name}: {result.coordinate} RMS (mean removed) [{unit}], "
              f"{result.options.transient_periods} transient + {result.options.periods} recorded "
-             f"periods per point; status {result.status}",
-             f"{'direction':>9} {'f_m [Hz]':>12} {'RMS':>10} {'p-p':>10} {'separated':>9}  status"]
+             f"periods per point{budget}; status {result.status}",
+             f"{'direction':>9} {'f_m [Hz]':>12} {'RMS':>10} {'p-p':>10} {'separated':>9}  status"
+             + ("  regime" if with_verdict else "")]
     for b in result.branches:
         for i in range(len(b)):
             sep = b.separated_fraction[i].max()
             lines.append(f"{b.direction:>9} {b.mesh_frequency_hz[i]:12.6g} {b.rms[i] * fac:10.4g} "
-                         f"{b.peak_to_peak[i] * fac:10.4g} {sep:9.1%}  {b.status[i]}")
+                         f"{b.peak_to_peak[i] * fac:10.4g} {sep:9.1%}  {b.status[i]}"
+                         + (f"  {verdict_label(b.verdicts[i])}" if with_verdict else ""))
+            if with_verdict and b.verdicts[i]["regime"] in ("undetermined", "not_settled"):
+                lines.append(f"{'':>9} why: {(b.verdicts[i]['reasons'] or ['?'])[-1]}")
     if len(result.branches) == 2:
         diff = result.differing()
         if diff.size:
@@ -73,10 +89,32 @@ def _table(result) -> str:
                          f"{', '.join(f'{v:g}' for v in diff)} Hz")
         else:
             lines.append("up and down agree within 10 % everywhere")
+    for c in result.coexisting_attractors():
+        kind = "coexisting attractors" if c["coexisting"] else "up and down verdicts disagree"
+        lines.append(f"{kind} at {c['mesh_frequency_hz']:g} Hz:")
+        lines += [f"  {attractor_text(a, result.unit)}" for a in c["attractors"]]
     c = result.counters
     lines.append(f"cost: {c['points_computed']} points computed, {c['points_resumed']} resumed, "
                  f"{c['steps']} steps, {c['wall_seconds']:.1f} s wall")
     return "\n".join(lines)
+
+
+def _verdict_options(args, opts):
+    """VerdictOptions of --verdict from the shared options (None without --verdict)."""
+    from gearbif.analysis.verdict import VerdictOptions
+
+    if not args.verdict:
+        if args.max_periods is not None:
+            raise CaseError("--max-periods: is the evidence budget of --verdict; add --verdict")
+        return None
+    if args.method not in ("dop853", "dp5"):
+        raise CaseError(f"--method: --verdict integrates with dop853 or dp5, got {args.method}")
+    if args.max_periods is not None and args.max_periods < 0:
+        raise CaseError(f"--max-periods: must be an integer >= 0, got {args.max_periods}")
+    budget = {} if args.max_periods is None else {"max_periods": args.max_periods}
+    return VerdictOptions(transient_periods=opts.transient_periods, record_periods=opts.periods,
+                          samples_per_period=opts.samples_per_period, rtol=opts.rtol,
+                          method=opts.method, **budget)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -98,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers: must be an integer >= 1, got {args.workers}")
     opts = options_from(args)
+    verdict = _verdict_options(args, opts)
     check_output_file("--out", args.out)
     check_output_file("--plot", args.plot, (".png",))
     check_output_file("--checkpoint", args.checkpoint, need_folder=False)
@@ -105,11 +144,12 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(case)
     check_coordinate_option(model, args.coordinate)
     check_sweep_size(args.points, 2 if args.direction == "both" else 1, model, opts,
-                     args.poincare_every, "--points")
+                     args.poincare_every, "--points", verdict=verdict is not None)
     result = frequency_sweep(case, args.f_from, args.f_to, args.points, args.direction,
-                             torque=args.torque, options=opts, coordinate=args.coordinate,
-                             poincare_every=args.poincare_every, progress=not args.no_progress,
-                             checkpoint=args.checkpoint, workers=args.workers)
+                             torque=args.torque, options=None if verdict else opts,
+                             coordinate=args.coordinate, poincare_every=args.poincare_every,
+                             progress=not args.no_progress, checkpoint=args.checkpoint,
+                             workers=args.workers, verdict=verdict)
     if args.out:
         if args.out.lower().endswith(".json"):
             save_json(result, args.out)

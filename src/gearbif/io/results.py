@@ -134,14 +134,31 @@ def _sweep_arrays(r: SweepResult) -> tuple[dict, dict]:
             "mesh_names": list(r.mesh_names), "dof_names": list(r.dof_names),
             "computed_by": r.gearbif_version, "status": r.status,
             "counters": dict(r.counters), "branch_text": text}
+    if r.verdict_options is not None:   # a sweep with a verdict at every point
+        meta["verdict_options"] = r.verdict_options.to_dict()
+        meta["verdicts"] = {b.direction: list(b.verdicts or ()) for b in r.branches}
     return arrays, meta
 
 
 def _sweep_from(arrays, meta, case_toml) -> SweepResult:
+    from ..sweeps import fields as F
+    from ..sweeps.verdicts import check_verdict, check_verdict_options
+
+    vopts = None
+    if meta.get("verdict_options") is not None:
+        try:
+            vopts = check_verdict_options(meta["verdict_options"], "verdict_options")
+            for d, vs in F.mapping(F.required(meta, "verdicts"), "verdicts").items():
+                for i, v in enumerate(F.sequence(vs, f"verdicts.{d}")):
+                    check_verdict(v, f"verdicts.{d}[{i}]")
+        except F.FieldError as exc:
+            raise CaseError(f"metadata: {exc}") from None
     branches = []
     for d in meta["directions"]:
         values = {name: arrays[f"{d}.{name}"] for name in ARRAY_FIELDS}
         values.update({name: tuple(meta["branch_text"][d][name]) for name in TEXT_FIELDS})
+        if vopts is not None:
+            values["verdicts"] = tuple(meta["verdicts"].get(d, ()))
         branches.append(SweepBranch(direction=d, **values))
     return SweepResult(parameter=meta["parameter"], values=arrays["values"],
                        coordinate=meta["coordinate"], poincare_every=meta["poincare_every"],
@@ -149,7 +166,7 @@ def _sweep_from(arrays, meta, case_toml) -> SweepResult:
                        case_toml=case_toml, options=SimulationOptions(**meta["options"]),
                        mesh_names=tuple(meta["mesh_names"]), dof_names=tuple(meta["dof_names"]),
                        gearbif_version=meta["computed_by"], status=meta["status"],
-                       counters=dict(meta["counters"]))
+                       counters=dict(meta["counters"]), verdict_options=vopts)
 
 
 # --------------------------------------------------------------------------- public API
@@ -283,6 +300,8 @@ def _check_sweep(r: SweepResult, arrays: dict) -> None:
         if k > nv or len(b.status) != k or len(b.start) != k:
             raise CaseError(f"branch '{b.direction}' has {k} points, {len(b.status)} statuses "
                             f"and {len(b.start)} starts for {nv} grid values")
+        if b.verdicts is not None and len(b.verdicts) != k:
+            raise CaseError(f"branch '{b.direction}' has {k} points and {len(b.verdicts)} verdicts")
         for name in ARRAY_FIELDS:
             a = arrays[f"{b.direction}.{name}"]
             want = ((k, nm) if name in per_mesh else (k, n) if name in per_dof

@@ -23,10 +23,10 @@ from ..sweeps.sweep import format_bytes
 FREQUENCY_UNITS = ("hz", "rpm")
 MAX_MAP_POINTS = 200_000
 """Largest map (points, up and down sweeps counted): every finished point stays in memory."""
-POINT_MEMORY_BYTES = 16_000
-"""Memory of one loaded point record (measured: about 13 kB on the built-in cases)."""
-POINT_FILE_BYTES = 4_000
-"""Size of one point file (measured: 3.5-4 kB on the built-in cases)."""
+POINT_MEMORY_BYTES = 20_000
+"""Memory of one loaded point record (measured: about 18 kB on the built-in cases, verdict included)."""
+POINT_FILE_BYTES = 6_000
+"""Size of one point file (measured: 4-6 kB on the built-in cases, verdict included)."""
 
 
 def check_map_size(n_torques: int, n_frequencies: int, name: str = "grid") -> None:

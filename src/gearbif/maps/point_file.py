@@ -15,15 +15,15 @@ the length of the final state and the mesh names.
 from __future__ import annotations
 
 from ..sweeps import fields as F
+from ..sweeps.verdicts import REGIMES, SYMMETRIES, check_verdict
 
 POINT_FORMAT = "gearbif-map-point"
+POINT_FORMAT_VERSION = 2
+"""Version 2: every point carries the regime verdict of the pipeline (version 1: the old
+classifier's ``classification`` and a separate ``lyapunov``; not read any more)."""
 DIRECTIONS = ("up", "down")
 STARTS = ("equilibrium", "previous")
-REGIMES = ("periodic", "quasiperiodic", "chaotic", "not_settled")
-"""The regimes of :func:`gearbif.analysis.classify.classify_regime` (a test checks they agree)."""
 CONTACT_KINDS = ("drive", "separated", "back")
-LATER_FIELDS = ("deflection_margin", "scaled_from_torque", "scale_factor")
-"""Fields added after the first stores were written: missing means null."""
 
 
 def _contact(value, field):
@@ -42,30 +42,11 @@ def _meshes(value, field, check, mesh_names, null=True):
                                   f"got {', '.join(sorted(map(str, value))) or 'none'}")
 
 
-def _classification(value, rec):
-    if F.mapping(value, "classification", null=True) is None:
-        return
-    regime = F.string(F.required(value, "regime", "classification."), "classification.regime",
-                      choices=REGIMES)
-    period = F.integer(value.get("period"), "classification.period", null=True, minimum=1)
-    if (regime, period) != (rec["regime"], rec["period"]):
-        raise F.FieldError("regime", f"must equal classification.regime/period "
-                                     f"({regime!r}, {period!r}), got ({rec['regime']!r}, "
-                                     f"{rec['period']!r})")
-    F.number(value.get("confidence"), "classification.confidence", null=True, minimum=0.0,
-             maximum=1.0)
-    F.strings(value.get("rules", []), "classification.rules")
-    F.mapping(value.get("evidence", {}), "classification.evidence", null=True)
-    F.string(value.get("status", ""), "classification.status")
-
-
-def _lyapunov(value):
-    if F.mapping(value, "lyapunov", null=True) is None:
-        return
-    for key in ("largest", "error", "per_period"):
-        F.number(value.get(key), f"lyapunov.{key}", null=True)
-    F.integer(F.required(value, "periods", "lyapunov."), "lyapunov.periods", minimum=0)
-    F.string(F.required(value, "status", "lyapunov."), "lyapunov.status")
+def _verdict(value, rec):
+    check_verdict(value, "verdict")
+    for key in ("regime", "period", "symmetry"):
+        if rec[key] != value[key]:
+            raise F.FieldError(key, f"must equal verdict.{key} ({value[key]!r}), got {rec[key]!r}")
 
 
 def _imbalance(value):
@@ -99,15 +80,18 @@ def check_point_record(rec, n_free: int | None = None, mesh_names=None) -> dict:
 
     Returns
     -------
-    dict : ``rec`` (with the later fields defaulted to null).
+    dict : ``rec``.
     """
     if not isinstance(rec, dict):
         raise F.FieldError("(the record)", f"must be a JSON object, got {F.describe(rec)}")
     F.check_finite_everywhere(rec)
-    for key in LATER_FIELDS:
-        rec.setdefault(key, None)
     get = lambda key: F.required(rec, key)  # noqa: E731
     F.string(get("format"), "format", choices=(POINT_FORMAT,))
+    version = rec.get("format_version", 1)
+    if version != POINT_FORMAT_VERSION:
+        raise F.FieldError("format_version", f"must be {POINT_FORMAT_VERSION} (a point of an "
+                                             f"earlier gearbif without regime verdicts), got "
+                                             f"{F.describe(version)}")
     F.integer(get("torque_index"), "torque_index", minimum=0)
     F.integer(get("frequency_index"), "frequency_index", minimum=0)
     F.string(get("direction"), "direction", choices=DIRECTIONS)
@@ -128,15 +112,15 @@ def check_point_record(rec, n_free: int | None = None, mesh_names=None) -> dict:
     _meshes(get("contact"), "contact", _contact, mesh_names, null=not ok)
     _meshes(get("contact_loss"), "contact_loss", F.fraction, mesh_names, null=not ok)
     F.fraction(get("contact_loss_overall"), "contact_loss_overall", null=not ok)
-    _meshes(rec["deflection_margin"], "deflection_margin", _margin, mesh_names)
-    F.string(get("regime"), "regime", null=True, choices=REGIMES)
+    _meshes(get("deflection_margin"), "deflection_margin", _margin, mesh_names)
+    F.string(get("regime"), "regime", choices=REGIMES)
     F.integer(get("period"), "period", null=True, minimum=1)
-    _classification(get("classification"), rec)
-    _lyapunov(get("lyapunov"))
+    F.string(get("symmetry"), "symmetry", choices=SYMMETRIES)
+    _verdict(get("verdict"), rec)
     _imbalance(get("imbalance"))
     F.number(get("imbalance_rms"), "imbalance_rms", null=True, minimum=0.0)
-    t0 = F.number(rec["scaled_from_torque"], "scaled_from_torque", null=True)
-    lam = F.number(rec["scale_factor"], "scale_factor", null=True, positive=True)
+    t0 = F.number(get("scaled_from_torque"), "scaled_from_torque", null=True)
+    lam = F.number(get("scale_factor"), "scale_factor", null=True, positive=True)
     if (t0 is None) != (lam is None):
         raise F.FieldError("scale_factor", "must be set exactly when scaled_from_torque is, got "
                                            f"{F.describe(lam)} with {F.describe(t0)}")

@@ -1,10 +1,12 @@
 """Stability maps over speed x torque: chains of points on an executor, safe resume.
 
 For every torque T_j the map runs two frequency sweeps ("chains"): *up* over
-f_0 < f_1 < ... and *down* in the reverse order. Each point starts from the
+f_0 < f_1 < ... and *down* in the reverse order. Each point is the regime
+verdict (:func:`gearbif.analysis.verdict.classify_operating_point`) from the
 final state of the previous point of its chain (the first from the static
 equilibrium), so the two sweeps follow coexisting branches and reveal
-hysteresis; different chains are independent and run in parallel.
+hysteresis (:meth:`MapResult.coexisting_attractors`); different chains are
+independent and run in parallel.
 
 Scheduling is one short loop: the next point of every chain is submitted to a
 ``concurrent.futures`` executor; whenever one finishes
@@ -86,11 +88,22 @@ class MapResult:
                 return p
         raise KeyError((torque_index, direction, frequency_index))
 
+    def coexisting_attractors(self) -> list[dict]:
+        """Points where the up and down sweeps disagree, each attractor with its own evidence.
+
+        See :func:`gearbif.sweeps.verdicts.coexisting_attractors` (RMS of the sun
+        rotation, 5 % tolerance).
+        """
+        from ..sweeps.verdicts import coexisting_attractors
+
+        return coexisting_attractors(self.points)
+
     def to_dict(self) -> dict:
         """JSON-serialisable map; ``"points"`` holds every record without its final state."""
         return {"format": MAP_FORMAT, "out": self.out_dir, "case": self.case_name,
                 "grid": self.grid.to_dict(), "options": self.options.to_dict(),
                 "status": self.status, "counters": dict(self.counters),
+                "coexisting_attractors": self.coexisting_attractors(),
                 "points": [{k: v for k, v in p.items() if k != "final_state"} for p in self.points]}
 
 

@@ -10,8 +10,9 @@ equilibrium then scales with the torque:
 .. math:: q(t; T) = s + \\lambda\\,(q(t; T_0) - s), \\qquad \\lambda = T / T_0 > 0,
 
 and so do the RMS, the peak-to-peak, the bearing forces and the imbalance,
-while the contact fractions, the Lyapunov exponents and the regime are
-unchanged. The map computes the sweeps at the largest torque T_0 (so that
+while the contact fractions, the Lyapunov exponents, the Floquet multipliers
+and the regime are unchanged: a scaled point carries the verdict of the point
+it is scaled from (its torque and its force and amplitude measures scaled). The map computes the sweeps at the largest torque T_0 (so that
 lambda <= 1 and the scaled dead-zone excursions shrink) and scales them. Every
 scaled point is checked: the scaled deflections must stay off the back flank,
 ``lambda (D - b) > -2 b`` on the recorded samples of every mesh (the transient
@@ -27,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 SCALED_NOTE = "scaled from torque {t0:g} N m (torque-proportional response, factor {lam:.6g})"
+SCALED_MEASURES = ("rms_sun_u", "imbalance_rms", "nominal_mesh_force")
+"""Verdict measures proportional to the torque (forces and amplitudes about the shift s)."""
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,13 @@ def scaled_record(ref: dict, torque: float, plan: ScalingPlan) -> dict | None:
             if rec["imbalance"].get(key) is not None:
                 rec["imbalance"][key] *= lam
     rec["deflection_margin"] = {k: (None if v is None else v * lam) for k, v in margins.items()}
+    verdict = rec.get("verdict")
+    if isinstance(verdict, dict):
+        verdict["torque"] = float(torque)
+        measures = verdict.get("measures") or {}
+        for key in SCALED_MEASURES:
+            if measures.get(key) is not None:
+                measures[key] *= lam
     s = plan.shift
     q0 = np.asarray(ref["final_state"]["q"], dtype=float)
     v0 = np.asarray(ref["final_state"]["v"], dtype=float)

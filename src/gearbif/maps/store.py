@@ -34,7 +34,9 @@ from ..sweeps.fields import FieldError, check_finite_everywhere, mapping, requir
 from .point_file import DIRECTIONS, check_point_record
 
 STORE_FORMAT = "gearbif-map-store"
-STORE_FORMAT_VERSION = 1
+STORE_FORMAT_VERSION = 2
+"""Version 2: every point holds the regime verdict of the pipeline and the options are the
+verdict's budgets. Version 1 stores (the old classifier's labels) are refused, not converted."""
 MANIFEST = "manifest.json"
 POINTS = "points"
 LOCK = "lock"
@@ -140,8 +142,13 @@ def read_manifest(out_dir: str | os.PathLike) -> dict:
                          f"{str(exc)[:120]})") from None
     if not isinstance(data, dict) or data.get("format") != STORE_FORMAT:
         raise StoreError(f"store '{out_dir}': {MANIFEST} is not a gearbif map store")
-    if data.get("format_version") != STORE_FORMAT_VERSION:
-        raise StoreError(f"store '{out_dir}': format version {data.get('format_version')!r} is not "
+    version = data.get("format_version")
+    if version == 1:
+        raise StoreError(f"store '{out_dir}': written by an earlier gearbif (map store format "
+                         f"version 1, regimes without the verdict pipeline); this gearbif reads "
+                         f"version {STORE_FORMAT_VERSION}: compute the map again into a new --out")
+    if version != STORE_FORMAT_VERSION:
+        raise StoreError(f"store '{out_dir}': format version {version!r} is not "
                          f"supported (this gearbif reads version {STORE_FORMAT_VERSION})")
     try:
         check_finite_everywhere(data)

@@ -10,7 +10,7 @@ Accepted inputs (dispatched on type)
 ------------------------------------
 - :class:`~gearbif.model.case.Case`, a case TOML file or a built-in case name;
 - :class:`~gearbif.integrate.SimulationResult` (or :class:`RegimeExample`:
-  a simulation with its classification and Lyapunov exponent);
+  the recorded response of a regime verdict, with the verdict);
 - :class:`~gearbif.sweeps.SweepResult`;
 - :class:`~gearbif.maps.MapResult` or a map store directory;
 - :class:`~gearbif.bifurcation.GearBranch`, a branch JSON file written by
@@ -22,9 +22,14 @@ Accepted inputs (dispatched on type)
 
 Sections: case parameters (with the TOML), modes (+ mode shapes), sweeps,
 regime map, continuation branches, special points, one example per distinct
-regime (time history, spectrum, phase portrait, Poincaré section, bearing
+verdict (time history, spectrum, phase portrait, Poincaré section, bearing
 force orbit when :mod:`gearbif.analysis.imbalance` is available), run
 provenance. A piece that is missing or fails is left out with a note.
+
+Every regime shown is a verdict stored by the pipeline
+(:func:`gearbif.analysis.verdict.classify_operating_point`) with the result:
+the report never classifies. A simulation given without a verdict is shown as
+such ("no verdict").
 """
 
 from __future__ import annotations
@@ -49,16 +54,14 @@ FORMATS = ("html", "md")
 
 @dataclass(frozen=True)
 class RegimeExample:
-    """A simulation shown as the example of a regime.
+    """A simulation shown as the example of a regime: a verdict's recorded response.
 
-    ``classification`` is a :meth:`RegimeClassification.to_dict` (None: the
-    report classifies the stroboscopic samples itself, without a Lyapunov
-    exponent); ``lyapunov`` a dict with ``largest`` [1/s] and ``error``.
+    ``verdict`` is the stored verdict (:func:`gearbif.sweeps.verdicts.verdict_record`,
+    a :meth:`Verdict.to_dict`), or None: then the example is shown without a regime.
     """
 
     simulation: object
-    classification: dict | None = None
-    lyapunov: dict | None = None
+    verdict: dict | None = None
     source: str = ""
 
 
@@ -93,7 +96,7 @@ class _Inputs:
 from ..io.branches import (BRANCH_FORMAT, CONTINUATION_FORMAT,  # noqa: E402,F401  (re-exported)
                            branch_document, branches_from_document, load_branch,
                            read_json_file)
-from ..maps.point import jsonable  # noqa: E402  (re-exported: the report's JSON hygiene)
+from ..sweeps.fields import jsonable  # noqa: E402  (re-exported: the report's JSON hygiene)
 
 
 # --------------------------------------------------------------------------- input dispatch
@@ -169,18 +172,17 @@ def _json_object(path: Path, src: str) -> dict:
 
 
 def example_source(entry: dict) -> str:
-    """"file (selected at: point, first classified as: regime)" of a run's example entry."""
+    """"file (the verdict of: point)" of a run's example entry."""
     sel = entry.get("selected_from") or {}
     if not sel:
         return entry["file"]
-    reg = sel.get("regime") or [None, None]
-    return f"{entry['file']} (selected at {sel.get('point')}, classified there as " \
-           f"{rs.regime_label(rs.regime_key(reg[0], reg[1]))})"
+    return f"{entry['file']} (the verdict of {sel.get('point')})"
 
 
 def check_run_document(doc, src: str) -> dict:
     """The fields of a ``run.json`` the report reads, checked (one line naming file and field)."""
     from ..sweeps import fields as F
+    from ..sweeps.verdicts import check_verdict
 
     try:
         F.mapping(doc, "(the document)")
@@ -198,20 +200,11 @@ def check_run_document(doc, src: str) -> dict:
             where = f"files.examples[{i}]"
             F.mapping(ex, where)
             F.string(F.required(ex, "file", where + "."), where + ".file")
-            cls = F.mapping(ex.get("classification"), where + ".classification", null=True)
-            if cls is not None:
-                F.string(F.required(cls, "regime", where + ".classification."),
-                         where + ".classification.regime")
-                F.integer(cls.get("period"), where + ".classification.period", null=True,
-                          minimum=1)
-                F.strings(cls.get("rules", []), where + ".classification.rules")
-            lyap = F.mapping(ex.get("lyapunov"), where + ".lyapunov", null=True)
-            for key in ("largest", "error"):
-                if lyap is not None:
-                    F.number(lyap.get(key), f"{where}.lyapunov.{key}", null=True)
+            if ex.get("verdict") is not None:
+                check_verdict(ex["verdict"], where + ".verdict")
             sel = F.mapping(ex.get("selected_from", {}), where + ".selected_from", null=True)
-            if sel and sel.get("regime") is not None:
-                F.sequence(sel["regime"], where + ".selected_from.regime", length=2)
+            if sel and sel.get("verdict") is not None:
+                F.sequence(sel["verdict"], where + ".selected_from.verdict", length=3)
     except F.FieldError as exc:
         raise CaseError(f"{src}: damaged run file: {exc}") from None
     return doc
@@ -234,8 +227,8 @@ def _collect_run(acc: _Inputs, doc: dict, folder: Path) -> None:
             continue
         from ..io import load_result
 
-        acc.examples.append(RegimeExample(load_result(path), ex.get("classification"),
-                                          ex.get("lyapunov"), example_source(ex)))
+        acc.examples.append(RegimeExample(load_result(path), ex.get("verdict"),
+                                          example_source(ex)))
 
 
 def _collect(acc: _Inputs, item, source: str | None = None) -> None:
@@ -251,7 +244,7 @@ def _collect(acc: _Inputs, item, source: str | None = None) -> None:
     elif isinstance(item, RegimeExample):
         acc.examples.append(item)
     elif isinstance(item, SimulationResult):
-        acc.examples.append(RegimeExample(item, None, None, src))
+        acc.examples.append(RegimeExample(item, None, src))
     elif isinstance(item, SweepResult):
         acc.sweeps.append((item, src))
         if item.case_toml:
@@ -330,88 +323,6 @@ def _case_sections(case, acc: _Inputs, doc: dict) -> list:
     except Exception as exc:  # noqa: BLE001
         modes.blocks.append(rs.Para(f"Mode shapes left out ({type(exc).__name__}: {exc}).", note=True))
     return [sec, modes], model
-
-
-def _classify_simulation(sim, model) -> dict | None:
-    """Classification of a simulation's stroboscopic samples of the full state (no Lyapunov)."""
-    strobe = sim.stroboscopic()
-    n = len(sim.dof_names)
-    q_eq = None
-    if model is not None and model.case.name == sim.case_name and model.dof_names == sim.dof_names:
-        q_eq = model.equilibrium.q + model.equilibrium_state(sim.torque)[:model.n]
-    return rs.classify_samples(rs.state_samples(strobe[:, :n], strobe[:, n:], sim.mesh_frequency_hz,
-                                                q_eq), sim.mesh_frequency_hz)
-
-
-def _examples_section(acc: _Inputs, model, doc: dict) -> rs.Section | None:
-    from ..io import simulation_summary
-
-    if not acc.examples:
-        return None
-    sec = rs.Section("Regimes and example responses", "regimes")
-    entries = []
-    for ex in acc.examples:
-        sim, cls = ex.simulation, ex.classification
-        if cls is None and sim.success:
-            try:
-                cls = _classify_simulation(sim, model)
-            except Exception as exc:  # noqa: BLE001
-                sec.blocks.append(rs.Para(f"{ex.source}: not classified ({exc}).", note=True))
-        key = (("failed", None) if not sim.success else ("unclassified", None) if cls is None
-               else rs.regime_key(cls["regime"], cls["period"]))
-        entries.append((ex, cls, key))
-    shown = {}
-    for i, (_, _, key) in enumerate(entries):
-        shown.setdefault(key, i)
-    rows, doc["examples"] = [], []
-    for i, (ex, cls, key) in enumerate(entries):
-        sim, lyap = ex.simulation, ex.lyapunov or {}
-        lam = lyap.get("largest")
-        rows.append([(rs.regime_label(key), rs.regime_colour(key)),
-                     rs.fmt(None if cls is None else cls["confidence"], 2),
-                     rs.fmt(sim.mesh_frequency_hz, 6), rs.fmt(sim.torque, 6),
-                     rs.fmt_si(sim.rms("sun.u"), "m") if sim.success else "—",
-                     rs.fmt(lam), rs.fmt(None if lam is None else lam / sim.mesh_frequency_hz, 3),
-                     "yes" if shown.get(key) == i else "", ex.source or "—"])
-        doc["examples"].append({"source": ex.source, "regime": key[0], "period": key[1],
-                                "shown": shown.get(key) == i, "classification": cls,
-                                "lyapunov": ex.lyapunov, "summary": simulation_summary(sim)})
-    sec.blocks.append(rs.Para(
-        f"{len(shown)} distinct regime(s) among {len(entries)} simulation(s); one example of each "
-        "is shown below. The regime comes from the stroboscopic samples of the full state "
-        "(period, 0-1 test, section geometry) and, where computed, the largest Lyapunov exponent λ₁."))
-    sec.blocks.append(rs.Table(["regime", "confidence", "f_m [Hz]", "T [N m]", "RMS sun u",
-                                "λ₁ [1/s]", "λ₁·T_m", "shown", "source"], rows, "Classified simulations"))
-    imb_note = None
-    for key in sorted(shown, key=rs.sort_key):
-        ex, cls, _ = entries[shown[key]]
-        sim, label = ex.simulation, rs.regime_label(key)
-        sec.blocks.append(rs.Para(f"Example: {label} at f_m = {sim.mesh_frequency_hz:.6g} Hz, "
-                                  f"T = {sim.torque:.6g} N m ({ex.source or 'in memory'}).", ))
-        if not sim.success:
-            sec.blocks.append(rs.Para(f"The simulation failed: {sim.status}", note=True))
-            continue
-        slug = re.sub(r"\W+", "_", label)
-        sec.blocks.append(rs.example_figure(sim, f"example_{slug}", label))
-        try:
-            from ..analysis.imbalance import imbalance  # ImportError while it does not exist
-
-            if model is None:
-                raise CaseError("no case to compute the bearing forces with")
-            imb = imbalance(sim, model)
-            sec.blocks.append(rs.imbalance_figure(imb, sim, f"imbalance_{slug}", label))
-            doc["examples"][shown[key]]["imbalance"] = imb.to_dict()
-        except ImportError:
-            imb_note = ("Bearing force orbits (imbalance) are left out: gearbif.analysis.imbalance "
-                        "is not available in this installation.")
-        except Exception as exc:  # noqa: BLE001 - the rest of the example stays
-            imb_note = f"Bearing force orbits (imbalance) are left out ({type(exc).__name__}: {exc})."
-        if cls is not None:
-            sec.blocks.append(rs.Details(f"Why {label}: the classifier's rules",
-                                         "\n".join(cls.get("rules", []))))
-    if imb_note:
-        sec.blocks.append(rs.Para(imb_note, note=True))
-    return sec
 
 
 def _run_section(runs: list, doc: dict) -> rs.Section | None:
@@ -568,11 +479,15 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None)
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
     sections, model = _case_sections(case, acc, doc)
-    sections += [s for s in (rs.sweeps_section(acc.sweeps, model, doc, special),
-                             rs.maps_section(acc.maps, doc, acc.curves),
+    from .report_examples import examples_section
+    from .report_maps import maps_section
+    from .report_sweeps import sweeps_section
+
+    sections += [s for s in (sweeps_section(acc.sweeps, model, doc, special),
+                             maps_section(acc.maps, doc, acc.curves),
                              rs.branches_section(acc.branches, acc.sweeps, doc, special),
                              rs.special_section(special),
-                             _examples_section(acc, model, doc),
+                             examples_section(acc.examples, model, doc),
                              _run_section(acc.runs, doc)) if s is not None]
     missing = [name for name, have in (("sweeps", acc.sweeps), ("maps", acc.maps),
                                        ("continuation branches", acc.branches),

@@ -17,7 +17,32 @@ from __future__ import annotations
 import math
 import numbers as _numbers
 
+import numpy as np
+
 from ..model.case import CaseError
+
+
+def jsonable(value):
+    """Plain JSON types: numpy scalars/arrays to Python, tuples to lists, NaN/inf to None,
+    complex numbers to [re, im] (shared by sweeps, maps, reports and the main job)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        x = float(value)
+        return x if math.isfinite(x) else None
+    if isinstance(value, (complex, np.complexfloating)):
+        return [jsonable(value.real), jsonable(value.imag)]
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
 
 
 class FieldError(CaseError):

@@ -86,43 +86,67 @@ def point_record(result: SimulationResult, *, index: int, direction: str, coordi
     """
     nm = len(result.mesh_names)
     stride = result.samples_per_period * poincare_every
-    if result.success:
-        x = np.asarray(result.coordinate(coordinate), dtype=float)
-        rate = velocity_coordinate(coordinate)
-        strobe = x[::stride]
-        strobe_v = (np.asarray(result.coordinate(rate), dtype=float)[::stride] if rate is not None
-                    else np.full(strobe.shape, np.nan))
-        sep = [_f(np.mean(result.contact[:, m] == 0)) for m in range(nm)]
-        back = [_f(np.mean(result.contact[:, m] == -1)) for m in range(nm)]
-        mean, rms, p2p = _f(x.mean()), rms_about_mean(x), _f(x.max() - x.min())
-        final_q, final_v = result.final_q, result.final_v
-    else:
-        strobe = strobe_v = np.full(len(range(0, len(result.t), stride)), np.nan)
-        sep = back = [math.nan] * nm
-        mean = rms = p2p = math.nan
-        final_q = final_v = np.full(len(result.dof_names), np.nan)
     cnt = result.counters
+    where = {"index": index, "direction": direction, "start": start,
+             "mesh_frequency_hz": result.mesh_frequency_hz, "torque": result.torque,
+             "status": result.status}
+    if not result.success:
+        return failed_point_record(**where, n_poincare=len(range(0, len(result.t), stride)),
+                                   n_mesh=nm, n_free=len(result.dof_names), counters=cnt,
+                                   events=len(result.events))
+    x = np.asarray(result.coordinate(coordinate), dtype=float)
+    rate = velocity_coordinate(coordinate)
+    strobe = x[::stride]
+    strobe_v = (np.asarray(result.coordinate(rate), dtype=float)[::stride] if rate is not None
+                else np.full(strobe.shape, np.nan))
+    return _record(where, rms=rms_about_mean(x), peak_to_peak=_f(x.max() - x.min()),
+                   mean=_f(x.mean()), poincare=strobe, poincare_velocity=strobe_v,
+                   separated_fraction=[np.mean(result.contact[:, m] == 0) for m in range(nm)],
+                   back_fraction=[np.mean(result.contact[:, m] == -1) for m in range(nm)],
+                   final_q=result.final_q, final_v=result.final_v, counters=cnt,
+                   events=len(result.events))
+
+
+def failed_point_record(*, index: int, direction: str, start: str, mesh_frequency_hz: float,
+                        torque: float, status: str, n_poincare: int, n_mesh: int, n_free: int,
+                        counters: dict | None = None, events: int = 0) -> dict:
+    """The record of a failed sweep point: its status, NaN for every measured number."""
+    nan = math.nan
+    where = {"index": index, "direction": direction, "start": start,
+             "mesh_frequency_hz": mesh_frequency_hz, "torque": torque, "status": status}
+    return _record(where, rms=nan, peak_to_peak=nan, mean=nan, poincare=[nan] * n_poincare,
+                   poincare_velocity=[nan] * n_poincare, separated_fraction=[nan] * n_mesh,
+                   back_fraction=[nan] * n_mesh, final_q=[nan] * n_free, final_v=[nan] * n_free,
+                   counters=counters or {}, events=events)
+
+
+def _record(where: dict, *, rms, peak_to_peak, mean, poincare, poincare_velocity,
+            separated_fraction, back_fraction, final_q, final_v, counters, events) -> dict:
+    floats = lambda a: [_f(x) for x in a]  # noqa: E731
     return {
-        "index": int(index), "direction": direction,
-        "mesh_frequency_hz": _f(result.mesh_frequency_hz), "torque": _f(result.torque),
-        "rms": rms, "peak_to_peak": p2p, "mean": mean,
-        "poincare": [_f(a) for a in strobe], "poincare_velocity": [_f(a) for a in strobe_v],
-        "separated_fraction": sep, "back_fraction": back,
-        "status": result.status, "start": start,
-        "rhs_evaluations": int(cnt.get("rhs_evaluations", 0)), "steps": int(cnt.get("steps", 0)),
-        "rejected_steps": int(cnt.get("rejected_steps", 0)),
-        "events": len(result.events), "seconds": _f(cnt.get("seconds", 0.0)),
-        "final_q": [_f(a) for a in final_q], "final_v": [_f(a) for a in final_v],
+        "index": int(where["index"]), "direction": where["direction"],
+        "mesh_frequency_hz": _f(where["mesh_frequency_hz"]), "torque": _f(where["torque"]),
+        "rms": _f(rms), "peak_to_peak": _f(peak_to_peak), "mean": _f(mean),
+        "poincare": floats(poincare), "poincare_velocity": floats(poincare_velocity),
+        "separated_fraction": floats(separated_fraction), "back_fraction": floats(back_fraction),
+        "status": where["status"], "start": where["start"],
+        "rhs_evaluations": int(counters.get("rhs_evaluations", 0)),
+        "steps": int(counters.get("steps", 0)),
+        "rejected_steps": int(counters.get("rejected_steps", 0)),
+        "events": int(events), "seconds": _f(counters.get("seconds", 0.0)),
+        "final_q": floats(final_q), "final_v": floats(final_v),
     }
 
 
 def check_point_record(rec: dict, *, parameter: str, value: float, n_free: int, n_mesh: int,
-                       n_poincare: int) -> dict:
+                       n_poincare: int, verdict: bool = False) -> dict:
     """Check every field of a point record read back (checkpoint); FieldError naming the first bad one.
 
     ``value`` is the swept parameter's grid value at the record's index. NaN
     is allowed where :func:`point_record` writes it (a failed point's
-    measurements, the rate of a coordinate that has none).
+    measurements, the rate of a coordinate that has none). With ``verdict``
+    the record must carry a valid verdict of the same status
+    (:func:`gearbif.sweeps.verdicts.check_verdict`).
     """
     from . import fields as F
 
@@ -155,6 +179,13 @@ def check_point_record(rec: dict, *, parameter: str, value: float, n_free: int, 
     for key in ("rhs_evaluations", "steps", "rejected_steps", "events"):
         F.integer(F.required(rec, key), key, minimum=0)
     num("seconds", minimum=0.0)
+    if verdict:
+        from .verdicts import check_verdict
+
+        v = check_verdict(F.required(rec, "verdict"))
+        if v["status"] != rec["status"]:
+            raise F.FieldError("status", f"must equal verdict.status ({v['status']!r}), got "
+                                         f"{rec['status']!r}")
     return rec
 
 
@@ -186,6 +217,8 @@ class SweepBranch:
     seconds : (k,) wall time per point [s].
     final_q, final_v : (k, n) end state of each point [m], [m/s] (NaN if it failed).
     status : per point, "ok" or what failed and where; start : "equilibrium" or "previous".
+    verdicts : per point the stored regime verdict (:mod:`gearbif.sweeps.verdicts`), or
+        None for a plain sweep (no regime).
     """
 
     direction: str
@@ -207,6 +240,7 @@ class SweepBranch:
     final_v: np.ndarray
     status: tuple[str, ...]
     start: tuple[str, ...]
+    verdicts: tuple | None = None
 
     def __len__(self) -> int:
         return int(self.rms.shape[0])
@@ -222,6 +256,10 @@ class SweepBranch:
             values[name] = np.array([r[name] for r in records], dtype=dtype)
         for name in TEXT_FIELDS:
             values[name] = tuple(str(r[name]) for r in records)
+        with_verdict = ["verdict" in r for r in records]
+        if any(with_verdict) and not all(with_verdict):
+            raise CaseError(f"sweep {direction}: some point records carry a verdict, others not")
+        values["verdicts"] = tuple(r["verdict"] for r in records) if any(with_verdict) else None
         return cls(direction=direction, **values)
 
     def parameter_values(self, parameter: str) -> np.ndarray:
@@ -247,6 +285,8 @@ class SweepBranch:
                             "steps": int(self.steps[i]),
                             "rejected_steps": int(self.rejected_steps[i]),
                             "seconds": _json(self.seconds[i])}}
+        if self.verdicts is not None:
+            out["verdict"] = self.verdicts[i]
         return out
 
 
@@ -275,6 +315,8 @@ class SweepResult:
     status : "ok" if every point succeeded, else a summary of the failures.
     counters : totals (points, points_computed, points_resumed, rhs_evaluations,
         steps, rejected_steps, events, seconds (sum over points), wall_seconds).
+    verdict_options : the VerdictOptions of a sweep with a verdict at every point
+        (``options`` then describe its recorded response), or None.
     """
 
     parameter: str
@@ -290,6 +332,7 @@ class SweepResult:
     gearbif_version: str
     status: str
     counters: dict = field(default_factory=dict)
+    verdict_options: object = None
 
     @property
     def success(self) -> bool:
@@ -313,6 +356,18 @@ class SweepResult:
         """Every point as a JSON-able dict, branch by branch in computation order."""
         return [b.point(i, self.mesh_names) for b in self.branches for i in range(len(b))]
 
+    @property
+    def has_verdicts(self) -> bool:
+        return bool(self.branches) and all(b.verdicts is not None for b in self.branches)
+
+    def coexisting_attractors(self) -> list[dict]:
+        """Points where the up and down branches' verdicts disagree, each attractor with its
+        evidence (:func:`gearbif.sweeps.verdicts.coexisting_attractors`; RMS of the sweep
+        coordinate, 5 % tolerance). Empty for a plain sweep."""
+        from .verdicts import coexisting_attractors
+
+        return coexisting_attractors(self.points()) if self.has_verdicts else []
+
     def to_dict(self) -> dict:
         """JSON-able summary: metadata and :meth:`points` (final states left out)."""
         return {"format": "gearbif.sweep-summary", "case": self.case_name,
@@ -322,6 +377,9 @@ class SweepResult:
                 "mesh_names": list(self.mesh_names), "options": self.options.to_dict(),
                 "gearbif_version": self.gearbif_version, "status": self.status,
                 "counters": dict(self.counters), "points": self.points(),
+                "verdict_options": (None if self.verdict_options is None
+                                    else self.verdict_options.to_dict()),
+                "coexisting_attractors": self.coexisting_attractors(),
                 "case_toml": self.case_toml}
 
     def differing(self, rtol: float = 0.1) -> np.ndarray:

@@ -15,6 +15,14 @@ coordinate over the recorded periods, its stroboscopic (Poincare) samples, the
 time fraction each mesh spends separated or in back contact, the end state,
 status and cost counters (see :mod:`gearbif.sweeps.result`).
 
+With ``verdict`` (a :class:`~gearbif.analysis.verdict.VerdictOptions`) every
+point is instead the regime verdict
+:func:`~gearbif.analysis.verdict.classify_operating_point` from the previous
+point's final state: the record then carries the verdict
+(:func:`gearbif.sweeps.verdicts.verdict_record`) and its measured quantities
+come from the verdict's recorded response (``verdict.record_periods``
+periods). A plain sweep carries no regime.
+
 Checkpoints: with ``checkpoint=path`` every finished point is appended to a
 JSON-lines file (first line: a header describing the sweep) and flushed to
 disk; running the same sweep again with the same path skips the points already
@@ -33,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._version import __version__
+from ..analysis.verdict import VerdictOptions, classify_operating_point
 from ..integrate.result import SimulationOptions
 from ..integrate.simulate import as_model, simulate
 from ..model.case import Case, CaseError
@@ -40,7 +49,9 @@ from ..model.casefile import dumps_case
 from ..model.gear_model import build_model
 from .checkpoint import SweepCheckpoint
 from .result import (DIRECTIONS, SweepBranch, SweepResult, branch_counters,
-                     check_coordinate, check_point_record, point_record, summary_status)
+                     check_coordinate, check_point_record, failed_point_record, point_record,
+                     summary_status)
+from .verdicts import verdict_record
 
 SWEEP_OPTIONS = SimulationOptions()
 """Default per-point options: the paper's 950 transient + 50 recorded periods, 100 samples each."""
@@ -69,6 +80,9 @@ class SweepSpec:
     coordinate : recorded coordinate (default ``sun.u`` = sun rotation x base radius [m]).
     poincare_every : stroboscopic samples every this many mesh periods.
     checkpoint : path of the checkpoint file, or None.
+    verdict : VerdictOptions of the regime verdict at every point, or None (a
+        plain sweep: ``options`` per point, no regime). With a verdict,
+        ``options`` describe its recorded response (:func:`record_options`).
     """
 
     case: Case
@@ -80,6 +94,7 @@ class SweepSpec:
     coordinate: str = "sun.u"
     poincare_every: int = 1
     checkpoint: str | None = None
+    verdict: VerdictOptions | None = None
 
     @property
     def directions(self) -> tuple[str, ...]:
@@ -97,10 +112,21 @@ class SweepSpec:
 
     def header(self) -> dict:
         """Everything a checkpoint must agree on to be resumed (JSON-able)."""
-        return {"case_toml": dumps_case(self.case), "parameter": self.parameter,
+        head = {"case_toml": dumps_case(self.case), "parameter": self.parameter,
                 "values": list(self.values), "fixed": self.fixed, "direction": self.direction,
                 "options": self.options.to_dict(), "coordinate": self.coordinate,
                 "poincare_every": self.poincare_every, "gearbif_version": __version__}
+        if self.verdict is not None:   # a plain sweep's header is as it always was
+            head["verdict"] = self.verdict.to_dict()
+        return head
+
+
+def record_options(verdict: VerdictOptions) -> SimulationOptions:
+    """The SimulationOptions of a verdict's recorded response (what a verdict sweep records)."""
+    return SimulationOptions(transient_periods=verdict.transient_periods,
+                             periods=verdict.record_periods,
+                             samples_per_period=verdict.samples_per_period, rtol=verdict.rtol,
+                             method=verdict.method)
 
 
 # --------------------------------------------------------------------------- validation
@@ -129,30 +155,36 @@ def format_bytes(n: float) -> str:
     return f"{n / 1e3:.3g} kB"
 
 
-def point_numbers(model, options: SimulationOptions, poincare_every: int) -> int:
+VERDICT_NUMBERS = 150
+"""Numbers in a stored verdict (evidence, multipliers, measures, budget; text counted as numbers)."""
+
+
+def point_numbers(model, options: SimulationOptions, poincare_every: int,
+                  verdict: bool = False) -> int:
     """Numbers in one point record: Poincare samples and rates, contact fractions, end state."""
     strobe = -(-options.periods // poincare_every)
-    return 2 * strobe + 2 * model.n_mesh + 2 * model.n + 12
+    return 2 * strobe + 2 * model.n_mesh + 2 * model.n + 12 + (VERDICT_NUMBERS if verdict else 0)
 
 
 def sweep_memory(points: int, n_branches: int, model, options: SimulationOptions,
-                 poincare_every: int) -> float:
+                 poincare_every: int, verdict: bool = False) -> float:
     """Estimated memory [bytes] of the point records of a sweep (they all stay in memory)."""
-    return float(points) * n_branches * point_numbers(model, options, poincare_every) \
+    return float(points) * n_branches * point_numbers(model, options, poincare_every, verdict) \
         * BYTES_PER_NUMBER
 
 
 def check_sweep_size(points: int, n_branches: int, model, options: SimulationOptions,
-                     poincare_every: int, name: str = "points") -> None:
+                     poincare_every: int, name: str = "points", verdict: bool = False) -> None:
     """Refuse (CaseError) a sweep whose records would exceed :data:`SWEEP_MEMORY_LIMIT`.
 
     The one-line message gives the estimate, the limit, the largest number of
     points that fits with these options and the mesh periods it would integrate.
     """
-    need = sweep_memory(points, n_branches, model, options, poincare_every)
+    need = sweep_memory(points, n_branches, model, options, poincare_every, verdict)
     if need <= SWEEP_MEMORY_LIMIT:
         return
-    most = int(SWEEP_MEMORY_LIMIT // sweep_memory(1, n_branches, model, options, poincare_every))
+    most = int(SWEEP_MEMORY_LIMIT // sweep_memory(1, n_branches, model, options, poincare_every,
+                                                  verdict))
     periods = float(points) * n_branches * (options.transient_periods + options.periods)
     raise CaseError(f"{name}: {points} points would hold about {format_bytes(need)} of point "
                     f"records in memory (and integrate {periods:.3g} mesh periods), more than the "
@@ -169,10 +201,17 @@ def _grid(lo, hi, points, names, positive) -> tuple[float, ...]:
     return tuple(float(v) for v in np.linspace(lo, hi, points))
 
 
-def _common(case, direction, options, coordinate, poincare_every, checkpoint):
+def _common(case, direction, options, coordinate, poincare_every, checkpoint, verdict):
     model = as_model(case)
     if direction not in ("up", "down", "both"):
         raise CaseError(f"direction: must be 'up', 'down' or 'both', got {direction!r}")
+    if verdict is not None:
+        if not isinstance(verdict, VerdictOptions):
+            raise CaseError(f"verdict: expected VerdictOptions, got {type(verdict).__name__}")
+        if options is not None:
+            raise CaseError("options: a sweep with a verdict records what the verdict records "
+                            "(verdict.record_periods etc.); give verdict options only")
+        options = record_options(verdict)
     opts = SWEEP_OPTIONS if options is None else options
     if not isinstance(opts, SimulationOptions):
         raise CaseError(f"options: expected SimulationOptions, got {type(opts).__name__}")
@@ -186,27 +225,30 @@ def _common(case, direction, options, coordinate, poincare_every, checkpoint):
 
 def frequency_sweep_spec(case, f_from, f_to, points, *, direction="up", torque=None,
                          options=None, coordinate="sun.u", poincare_every=1,
-                         checkpoint=None) -> SweepSpec:
+                         checkpoint=None, verdict=None) -> SweepSpec:
     """Validated :class:`SweepSpec` of a mesh-frequency sweep over linspace(f_from, f_to, points)."""
-    model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every, checkpoint)
+    model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every,
+                                       checkpoint, verdict)
     check_sweep_size(_positive_int(points, "points"), 2 if direction == "both" else 1, model,
-                     opts, every)
+                     opts, every, verdict=verdict is not None)
     values = _grid(f_from, f_to, points, ("f_from", "f_to"), positive=True)
     t = model.case.sun_torque if torque is None else _finite(torque, "torque")
     return SweepSpec(model.case, "mesh_frequency_hz", values, float(t), direction, opts,
-                     coordinate, every, ckpt)
+                     coordinate, every, ckpt, verdict)
 
 
 def torque_sweep_spec(case, mesh_frequency_hz, t_from, t_to, points, *, direction="up",
                       options=None, coordinate="sun.u", poincare_every=1,
-                      checkpoint=None) -> SweepSpec:
+                      checkpoint=None, verdict=None) -> SweepSpec:
     """Validated :class:`SweepSpec` of a sun-torque sweep over linspace(t_from, t_to, points)."""
-    model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every, checkpoint)
+    model, opts, every, ckpt = _common(case, direction, options, coordinate, poincare_every,
+                                       checkpoint, verdict)
     check_sweep_size(_positive_int(points, "points"), 2 if direction == "both" else 1, model,
-                     opts, every)
+                     opts, every, verdict=verdict is not None)
     f = _finite(mesh_frequency_hz, "mesh_frequency_hz", positive=True)
     values = _grid(t_from, t_to, points, ("t_from", "t_to"), positive=False)
-    return SweepSpec(model.case, "torque", values, f, direction, opts, coordinate, every, ckpt)
+    return SweepSpec(model.case, "torque", values, f, direction, opts, coordinate, every, ckpt,
+                     verdict)
 
 
 # --------------------------------------------------------------------------- running
@@ -227,16 +269,42 @@ def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=
                  np.array(records[-1]["final_v"], dtype=float))
     for i in range(len(records), len(grid)):
         f, torque = spec.point_parameters(grid[i])
-        res = simulate(model, f, torque=torque, options=spec.options, initial_state=state)
-        rec = point_record(res, index=i, direction=direction, coordinate=spec.coordinate,
-                           poincare_every=spec.poincare_every,
-                           start="equilibrium" if state is None else "previous")
+        start = "equilibrium" if state is None else "previous"
+        if spec.verdict is None:
+            res = simulate(model, f, torque=torque, options=spec.options, initial_state=state)
+            rec = point_record(res, index=i, direction=direction, coordinate=spec.coordinate,
+                               poincare_every=spec.poincare_every, start=start)
+        else:
+            res, rec = _verdict_point(model, spec, f, torque, state, index=i, direction=direction,
+                                      start=start)
         records.append(rec)
         if on_point is not None:
             on_point(rec)
-        good = res.success and np.all(np.isfinite(res.final_q)) and np.all(np.isfinite(res.final_v))
+        good = res is not None and res.success and np.all(np.isfinite(res.final_q)) \
+            and np.all(np.isfinite(res.final_v))
         state = (res.final_q, res.final_v) if good else None
     return records
+
+
+def _verdict_point(model, spec: SweepSpec, f: float, torque: float, state, **where):
+    """(recorded response or None if failed, point record) of the verdict at one sweep point."""
+    v = classify_operating_point(model, f, torque=torque, options=spec.verdict,
+                                 initial_state=state)
+    record, timing = verdict_record(v)
+    res = v.record
+    if res is not None and v.status == "ok":
+        rec = point_record(res, coordinate=spec.coordinate, poincare_every=spec.poincare_every,
+                           **where)
+    else:   # the assessment or its record failed: no measured number
+        opts = spec.options
+        rec = failed_point_record(**where, mesh_frequency_hz=f, torque=torque, status=v.status,
+                                  n_poincare=-(-opts.periods // spec.poincare_every),
+                                  n_mesh=model.n_mesh, n_free=model.n)
+        res = None
+    budget = record.get("budget") or {}
+    rec.update(verdict=record, seconds=float(timing.get("wall_seconds", 0.0)),
+               rhs_evaluations=rec["rhs_evaluations"] + int(budget.get("rhs_evaluations") or 0))
+    return res, rec
 
 
 def assemble(spec: SweepSpec, records: dict[str, list[dict]], *, resumed: int,
@@ -253,7 +321,7 @@ def assemble(spec: SweepSpec, records: dict[str, list[dict]], *, resumed: int,
                        case_toml=dumps_case(spec.case), options=spec.options,
                        mesh_names=model.mesh_names, dof_names=model.dof_names,
                        gearbif_version=__version__, status=summary_status(branches),
-                       counters=counters)
+                       counters=counters, verdict_options=spec.verdict)
 
 
 def progress_bar(total: int, initial: int, enabled: bool, desc: str):
@@ -280,7 +348,8 @@ def open_checkpoint(spec: SweepSpec) -> tuple[SweepCheckpoint | None, dict[str, 
         for rec in recs:
             try:
                 check_point_record(rec, parameter=spec.parameter, value=grid[rec["index"]],
-                                   n_free=model.n, n_mesh=model.n_mesh, n_poincare=n_poincare)
+                                   n_free=model.n, n_mesh=model.n_mesh, n_poincare=n_poincare,
+                                   verdict=spec.verdict is not None)
             except FieldError as exc:
                 ckpt.close()
                 raise CaseError(f"checkpoint {spec.checkpoint}: the {d} point {rec['index']} is "
@@ -325,7 +394,8 @@ def _run(spec: SweepSpec, progress: bool, workers) -> SweepResult:
 def frequency_sweep(case, f_from: float, f_to: float, points: int, direction: str = "up", *,
                     torque: float | None = None, options: SimulationOptions | None = None,
                     coordinate: str = "sun.u", poincare_every: int = 1, progress: bool = True,
-                    checkpoint=None, workers: int | None = 1) -> SweepResult:
+                    checkpoint=None, workers: int | None = 1,
+                    verdict: VerdictOptions | None = None) -> SweepResult:
     """Sweep the mesh frequency over ``linspace(f_from, f_to, points)`` [Hz].
 
     Parameters
@@ -354,6 +424,9 @@ def frequency_sweep(case, f_from: float, f_to: float, points: int, direction: st
     workers : int or None
         1 (default): in this process; otherwise "both" runs its two branches
         in parallel processes (None: as many as useful).
+    verdict : VerdictOptions, optional
+        Run the regime verdict at every point, chained along the branch
+        (``options`` must then be None: the verdict's record is recorded).
 
     Returns
     -------
@@ -361,14 +434,16 @@ def frequency_sweep(case, f_from: float, f_to: float, points: int, direction: st
     """
     spec = frequency_sweep_spec(case, f_from, f_to, points, direction=direction, torque=torque,
                                 options=options, coordinate=coordinate,
-                                poincare_every=poincare_every, checkpoint=checkpoint)
+                                poincare_every=poincare_every, checkpoint=checkpoint,
+                                verdict=verdict)
     return _run(spec, progress, workers)
 
 
 def torque_sweep(case, mesh_frequency_hz: float, t_from: float, t_to: float, points: int,
                  direction: str = "up", *, options: SimulationOptions | None = None,
                  coordinate: str = "sun.u", poincare_every: int = 1, progress: bool = True,
-                 checkpoint=None, workers: int | None = 1) -> SweepResult:
+                 checkpoint=None, workers: int | None = 1,
+                 verdict: VerdictOptions | None = None) -> SweepResult:
     """Sweep the sun torque over ``linspace(t_from, t_to, points)`` [N m] at one mesh frequency.
 
     Parameters as :func:`frequency_sweep`; ``mesh_frequency_hz`` [Hz] is fixed,
@@ -376,6 +451,7 @@ def torque_sweep(case, mesh_frequency_hz: float, t_from: float, t_to: float, poi
     """
     spec = torque_sweep_spec(case, mesh_frequency_hz, t_from, t_to, points, direction=direction,
                              options=options, coordinate=coordinate,
-                             poincare_every=poincare_every, checkpoint=checkpoint)
+                             poincare_every=poincare_every, checkpoint=checkpoint,
+                             verdict=verdict)
     return _run(spec, progress, workers)
 

@@ -1,0 +1,228 @@
+"""Regime verdicts in sweep and map records: the stored form, its checks, coexisting attractors.
+
+Every sweep point (with ``SweepSpec.verdict``) and every map point is
+:func:`gearbif.analysis.verdict.classify_operating_point` from the previous
+point's final state of its chain. Its record keeps the verdict as
+:meth:`Verdict.to_dict` in plain JSON (:func:`verdict_record`) without the
+wall-clock times, which go to the record's cost: everything stored under
+``"verdict"`` is a deterministic function of the inputs.
+
+Coexisting attractors
+---------------------
+Chains that sweep in opposite directions reach the same operating point from
+different states, so they may land on different attractors (hysteresis). At
+a point visited by several chains, two verdicts describe *the same attractor*
+when their regime, period and symmetry agree and the RMS of the swept
+coordinate differs by at most ``RMS_TOLERANCE`` = 5 % of the larger one
+(:func:`same_attractor`); otherwise each is listed as an attractor of its own,
+with its own evidence (:func:`merge_point_verdicts`). A failed chain point is
+no attractor. Disagreements that involve ``undetermined`` or ``not_settled``
+verdicts are listed too, but only two or more *decided* attractors (periodic,
+quasiperiodic, chaotic) are called coexisting.
+"""
+
+from __future__ import annotations
+
+from ..analysis.verdict_rules import REGIMES
+from . import fields as F
+
+__all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "verdict_record", "verdict_label",
+           "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
+           "merge_point_verdicts", "coexisting_attractors", "attractor_text"]
+
+SYMMETRIES = ("symmetric", "symmetry broken", "weakly broken", "not applicable")
+DECIDED = ("periodic", "quasiperiodic", "chaotic")
+"""Regimes that are a verdict about an attractor (not ``not_settled`` or ``undetermined``)."""
+RMS_TOLERANCE = 0.05
+TIMING_KEYS = ("seconds", "wall_seconds")
+"""Budget entries that are wall-clock times (not deterministic: they go to the cost)."""
+
+
+def verdict_record(verdict) -> tuple[dict, dict]:
+    """(``verdict.to_dict()`` in plain JSON without wall-clock times, those times)."""
+    d = F.jsonable(verdict.to_dict())
+    budget = d.get("budget") or {}
+    timing = {k: budget.pop(k) for k in TIMING_KEYS if k in budget}
+    return d, timing
+
+
+def verdict_key(v: dict) -> tuple:
+    """(regime, period, symmetry) of a stored verdict (period only for periodic)."""
+    regime = v.get("regime")
+    return (regime, v.get("period") if regime == "periodic" else None, v.get("symmetry"))
+
+
+def verdict_label(v: dict) -> str:
+    """"period 2, symmetric", "chaotic, symmetry broken", "undetermined" (as Verdict.label)."""
+    regime, period, symmetry = verdict_key(v)
+    base = f"period {period}" if regime == "periodic" else str(regime).replace("_", " ")
+    return base if symmetry in (None, "", "not applicable") else f"{base}, {symmetry}"
+
+
+# --------------------------------------------------------------------------- checks
+def _numbers_or_null(value, field):
+    F.keyed(value, field, lambda x, f: F.number(x, f, null=True))
+
+
+def check_verdict(v, field: str = "verdict") -> dict:
+    """Check a stored verdict field by field (FieldError naming the first bad one)."""
+    F.mapping(v, field)
+    p = field + "."
+    F.string(F.required(v, "status", p), p + "status")
+    regime = F.string(F.required(v, "regime", p), p + "regime", choices=REGIMES)
+    period = F.integer(F.required(v, "period", p), p + "period", null=True, minimum=1)
+    if regime == "periodic" and period is None:
+        raise F.FieldError(p + "period", "must be an integer >= 1 for a periodic verdict, got None")
+    if regime != "periodic" and period is not None:
+        raise F.FieldError(p + "period", f"must be null for a {regime} verdict, got {period!r}")
+    F.string(F.required(v, "symmetry", p), p + "symmetry", choices=SYMMETRIES)
+    F.fraction(F.required(v, "confidence", p), p + "confidence")
+    F.string(F.required(v, "rule", p), p + "rule")
+    reasons = F.strings(F.required(v, "reasons", p), p + "reasons")
+    if regime in ("undetermined", "not_settled") and not reasons:
+        raise F.FieldError(p + "reasons", f"must say why the verdict is {regime}, got none")
+    F.strings(F.required(v, "contradictions", p), p + "contradictions")
+    lyap = F.mapping(F.required(v, "lyapunov", p), p + "lyapunov", null=True)
+    if lyap is not None:
+        for key in ("exponent", "error", "per_period", "error_per_period"):
+            F.number(lyap.get(key), f"{p}lyapunov.{key}", null=True)
+        F.integer(F.required(lyap, "periods", p + "lyapunov."), p + "lyapunov.periods", minimum=0)
+    F.mapping(F.required(v, "orbit", p), p + "orbit", null=True)
+    for i, o in enumerate(F.sequence(F.required(v, "unstable_orbits", p), p + "unstable_orbits")):
+        F.mapping(o, f"{p}unstable_orbits[{i}]")
+    F.mapping(F.required(v, "section", p), p + "section", null=True)
+    F.mapping(F.required(v, "measures", p), p + "measures")
+    _numbers_or_null(F.required(v, "budget", p), p + "budget")
+    return v
+
+
+def check_verdict_options(data, field: str = "verdict"):
+    """VerdictOptions from a stored dict, every entry's type checked first (FieldError)."""
+    from ..analysis.verdict import VerdictOptions
+    from ..analysis.verdict_rules import VerdictThresholds
+
+    checks = {"int": F.integer, "float": F.number, "bool": F.boolean, "str": F.string}
+
+    def typed(d, cls, prefix):
+        F.mapping(d, prefix)
+        known = cls.__dataclass_fields__
+        unknown = sorted(set(d) - set(known))
+        if unknown:
+            raise F.FieldError(prefix, f"has unknown option(s) {', '.join(unknown)}")
+        for key, value in d.items():
+            kind = known[key].type
+            if kind == "VerdictThresholds":
+                typed(value, VerdictThresholds, f"{prefix}.{key}")
+            else:
+                checks[kind](value, f"{prefix}.{key}")
+
+    typed(data, VerdictOptions, field)
+    return VerdictOptions.from_dict(data)
+
+
+# --------------------------------------------------------------------------- attractors
+def same_attractor(a: dict, b: dict, rtol: float = RMS_TOLERANCE) -> bool:
+    """Whether two chain points (``verdict``, ``rms``) describe the same attractor (module doc)."""
+    if verdict_key(a["verdict"]) != verdict_key(b["verdict"]):
+        return False
+    ra, rb = a.get("rms"), b.get("rms")
+    if ra is None or rb is None:
+        return ra is None and rb is None
+    return abs(ra - rb) <= rtol * max(abs(ra), abs(rb))
+
+
+def _evidence(entry: dict) -> dict:
+    v = entry["verdict"]
+    lyap = v.get("lyapunov") or {}
+    orbit = v.get("orbit") or {}
+    return {"direction": entry.get("direction"), "regime": v["regime"], "period": v.get("period"),
+            "symmetry": v.get("symmetry"), "label": verdict_label(v), "rms": entry.get("rms"),
+            "confidence": v.get("confidence"), "rule": v.get("rule"),
+            "lyapunov_exponent": lyap.get("exponent"), "lyapunov_error": lyap.get("error"),
+            "max_multiplier": orbit.get("max_multiplier"),
+            "imbalance_relative": (v.get("measures") or {}).get("imbalance_relative"),
+            "reasons": list(v.get("reasons") or []),
+            "contradictions": list(v.get("contradictions") or [])}
+
+
+def merge_point_verdicts(entries, rtol: float = RMS_TOLERANCE) -> dict:
+    """The attractors that several chains found at one operating point.
+
+    Parameters
+    ----------
+    entries : list of dict
+        One per chain point: ``direction``, ``status``, ``rms`` [SI] and
+        ``verdict`` (the stored verdict dict).
+    rtol : RMS tolerance of :func:`same_attractor`.
+
+    Returns
+    -------
+    dict
+        ``attractors``: one entry per distinct attractor (chains that agree are
+        merged: ``directions`` lists them), each with its own evidence
+        (regime, period, symmetry, label, RMS, confidence, deciding rule,
+        lambda_1 with its error, max |mu| of a periodic orbit, relative
+        imbalance, reasons, contradictions); ``failed``: directions whose
+        point failed; ``agree`` (one attractor); ``coexisting`` (two or more
+        decided attractors).
+    """
+    groups: list[list[dict]] = []
+    failed = []
+    for e in entries:
+        if e.get("status") != "ok" or e.get("verdict") is None:
+            failed.append(e.get("direction"))
+            continue
+        for g in groups:
+            if same_attractor(g[0], e, rtol):
+                g.append(e)
+                break
+        else:
+            groups.append([e])
+    attractors = []
+    for g in groups:
+        ev = _evidence(g[0])
+        ev.pop("direction")
+        attractors.append({"directions": [e.get("direction") for e in g], **ev,
+                           "rms_by_direction": {e.get("direction"): e.get("rms") for e in g}})
+    decided = [a for a in attractors if a["regime"] in DECIDED]
+    return {"attractors": attractors, "failed": failed, "agree": len(attractors) <= 1,
+            "coexisting": len(decided) >= 2}
+
+
+def coexisting_attractors(points, rtol: float = RMS_TOLERANCE) -> list[dict]:
+    """Operating points where the chains disagree, each with its attractors.
+
+    ``points``: records with ``mesh_frequency_hz``, ``torque``, ``direction``,
+    ``status``, ``rms`` and ``verdict`` (map points, or sweep points). Returns
+    one :func:`merge_point_verdicts` dict (plus ``mesh_frequency_hz``,
+    ``torque``) per point with more than one attractor, ordered by torque and
+    frequency.
+    """
+    by_point: dict = {}
+    for p in points:
+        if p.get("verdict") is None and p.get("status") == "ok":
+            continue
+        by_point.setdefault((p["torque"], p["mesh_frequency_hz"]), []).append(p)
+    out = []
+    for (torque, f), entries in sorted(by_point.items()):
+        if len(entries) < 2:
+            continue
+        merged = merge_point_verdicts(entries, rtol)
+        if not merged["agree"]:
+            out.append({"mesh_frequency_hz": f, "torque": torque, **merged})
+    return out
+
+
+def attractor_text(a: dict, unit: str = "m") -> str:
+    """One line of evidence of one attractor (summaries, reports); ``unit`` of the RMS."""
+    parts = [f"{'/'.join(map(str, a['directions']))}: {a['label']}"]
+    if a.get("rms") is not None:
+        parts.append(f"RMS {a['rms']:.4g} {unit}")
+    if a.get("lyapunov_exponent") is not None:
+        err = a.get("lyapunov_error")
+        parts.append(f"lambda_1 = {a['lyapunov_exponent']:.4g}"
+                     + ("" if err is None else f" +- {err:.2g}") + " 1/s")
+    if a.get("max_multiplier") is not None:
+        parts.append(f"max |mu| = {a['max_multiplier']:.4g}")
+    parts.append(f"rule {a.get('rule')}, confidence {a.get('confidence') or 0:.2f}")
+    return "; ".join(parts)
