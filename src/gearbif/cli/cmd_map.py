@@ -39,21 +39,20 @@ def register(subparsers) -> None:
                         help="local worker processes (default: all cores; 0: in this process)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (needs gearbif[dask])")
-    from gearbif.analysis.verdict import VerdictOptions
-
-    v = VerdictOptions()
+    # budgets of every point's verdict; the defaults are those of gearbif classify
     parser.add_argument("--transient", metavar="N", type=int, default=None,
-                        help=f"transient mesh periods per point before the evidence "
-                             f"(default {v.transient_periods})")
+                        help="transient mesh periods per point before the evidence (default: "
+                             "as gearbif classify)")
     parser.add_argument("--max-periods", metavar="N", type=int, default=None,
-                        help=f"evidence budget per point in mesh periods; a point it cannot "
-                             f"resolve is undetermined, with the reason (default {v.max_periods})")
+                        help="evidence budget per point in mesh periods; a point it cannot "
+                             "resolve is undetermined, with the reason (default: as gearbif "
+                             "classify)")
     parser.add_argument("--periods", metavar="N", type=int, default=None,
-                        help=f"recorded mesh periods per point (default {v.record_periods})")
+                        help="recorded mesh periods per point (default: as gearbif classify)")
     parser.add_argument("--samples-per-period", metavar="N", type=int, default=None,
-                        help=f"samples per recorded mesh period (default {v.samples_per_period})")
+                        help="samples per recorded mesh period (default: as gearbif classify)")
     parser.add_argument("--rtol", metavar="X", type=float, default=None,
-                        help=f"integrator relative tolerance (default {v.rtol:g})")
+                        help="integrator relative tolerance (default: as gearbif classify)")
     parser.add_argument("--no-torque-scaling", action="store_true",
                         help="compute every torque even where the response is torque-proportional "
                              "(by default such rows are scaled from the largest torque and checked)")

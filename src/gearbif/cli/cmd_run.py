@@ -34,6 +34,9 @@ def register(subparsers) -> None:
                         help="processes (default: all cores)")
     parser.add_argument("--band", default=None, metavar="FROM:TO",
                         help="sweep and map band [Hz] (default: from the natural frequencies)")
+    parser.add_argument("--max-periods", type=int, default=None, metavar="N",
+                        help="evidence budget of every sweep and map point's verdict in mesh "
+                             "periods (default: RunOptions.max_periods, smaller with --quick)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(handler=run)
 
@@ -55,11 +58,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers: must be an integer >= 1, got {args.workers}")
+    if args.max_periods is not None and args.max_periods < 0:
+        raise CaseError(f"--max-periods: must be an integer >= 0, got {args.max_periods}")
     case = load_case(args.case)
     options = None
+    changes = {}
     if args.band is not None:
-        band = _band(args.band)
-        options = RunOptions.quick(band=band) if args.quick else RunOptions(band=band)
+        changes["band"] = _band(args.band)
+    if args.max_periods is not None:
+        changes.update(max_periods=args.max_periods, map_max_periods=args.max_periods)
+    if changes:
+        options = RunOptions.quick(**changes) if args.quick else RunOptions(**changes)
     out = args.out or f"gearbif-run-{case.name}"
 
     def log(msg):
