@@ -83,11 +83,11 @@ def test_every_default_is_stated_with_its_value(where, action, text):
 def test_map_documents_the_defaults_of_map_options():
     from gearbif.maps.point import MapOptions
 
-    defaults = MapOptions()
+    defaults = MapOptions().verdict
     texts = {where.split()[-1]: text for where, _, text in OPTIONS if where.startswith("gearbif map ")}
-    for flag, field in (("--transient", "transient_periods"), ("--periods", "periods"),
+    for flag, field in (("--transient", "transient_periods"), ("--periods", "record_periods"),
                         ("--samples-per-period", "samples_per_period"), ("--rtol", "rtol"),
-                        ("--lyapunov-periods", "lyapunov_periods")):
+                        ("--max-periods", "max_periods")):
         value = getattr(defaults, field)
         shown = f"{value:g}" if isinstance(value, float) else str(value)
         assert f"(default {_normal(shown)}" in _normal(texts[flag]), (flag, texts[flag])
@@ -112,7 +112,7 @@ def test_workers_1_computes_in_this_process_for_map_and_sweep(cli, tmp_path):
 
     common = ["--transient", "2", "--periods", "3", "--no-progress", "--json", "--workers", "1"]
     status, out, err = cli.run("map", "masoumi2015-rotational", "--mesh-frequency", "1800",
-                               "--torque", "1130", "--lyapunov-periods", "0",
+                               "--torque", "1130", "--max-periods", "100",
                                "--out", str(tmp_path / "m"), *common)
     assert status == 0, err
     assert json.loads(out)["counters"]["executor"] == "in-process"
