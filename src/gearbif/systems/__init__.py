@@ -85,11 +85,21 @@ forcing_period=None, units=None)``
 
 :func:`compile_system` ``(system) -> CompiledSystem``: loads (or generates
 and compiles once) the numba module; ``CompiledSystem`` has ``system``,
-``n``, ``n_events``, ``entry`` (the cached integrator kernel),
-``rhs``/``jvp``/``events``/``event_grad``/``on_event``/``reset``/``reset_jacobian``
-(the kernel-signature dispatchers, ``args = p``), ``params(**overrides) -> p``
-(float64 array in user units), ``initial_mode(t, y, p)``, ``source_hash``
+``n``, ``n_events``, ``fields`` (the generated module: ``rhs``, ``jvp``,
+``events``, ``event_grad``, ``on_event``, ``reset``, ``reset_jacobian``, numba
+dispatchers of the signatures of :mod:`gearbif.kernels.user_integrate` with
+``args = p``), ``integrate(...)`` (the shared cached integrator kernel on
+these callables, arguments of :func:`gearbif.kernels.rk.integrate` after the
+callables), ``params(values=None, **overrides) -> p`` (float64 array in user
+units), ``initial_mode(t, y, p)``, ``field(t, y, p, mode=None)``,
+``event_values(t, y, p)``, ``reset_events``, ``directions``, ``source_hash``
 and ``module_path``.
+
+Compile once: the integrator is one numba kernel for every system, taking the
+system's functions as first-class function values
+(:func:`gearbif.kernels.user_integrate.integrate_user`), compiled once per
+machine; a system compiles only its own small functions, eagerly for one
+signature each, cached with its generated module.
 
 Flows, periodic orbits and branches of a compiled system:
 :func:`gearbif.integrate.system_flow.system_flow`,

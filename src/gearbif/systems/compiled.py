@@ -8,6 +8,9 @@ and its time stamp, which therefore never change for one source; a second
 process loads the machine code. The hash covers the generated text (the
 user's source, the codegen version), the numba version and the kernel-source
 hash of :mod:`gearbif.kernels.caching`, so any change yields a new folder.
+The integrator is not part of it: it is one kernel for all systems,
+:func:`gearbif.kernels.user_integrate.integrate_user`, taking the system's
+functions as first-class function values (compiled once per machine).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numba
 import numpy as np
 
 from ..kernels.caching import KERNEL_SOURCE_HASH
+from ..kernels.user_integrate import integrator
 from ..model.case import CaseError
 from .codegen import generate
 from .description import System
@@ -92,8 +96,8 @@ class CompiledSystem:
     Attributes
     ----------
     system : System
-    fields, entry : module
-        The generated modules (kernel-signature callables; ``integrate_system``).
+    fields : module
+        The generated module (the kernel-signature callables).
     source_hash : str
         SHA-256 naming the generated package.
     module_path : Path
@@ -102,7 +106,6 @@ class CompiledSystem:
 
     system: System
     fields: ModuleType
-    entry: ModuleType
     source_hash: str
     module_path: Path
 
@@ -114,11 +117,14 @@ class CompiledSystem:
     def n_events(self) -> int:
         return len(self.system.events)
 
-    @property
-    def integrate(self):
-        """The cached integrator kernel (signature of :func:`gearbif.kernels.rk.integrate`
-        without the callables)."""
-        return self.entry.integrate_system
+    def integrate(self, args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
+                  ev_terminal, ev_t, ev_index, ev_sign, counters):
+        """The shared kernel :func:`gearbif.kernels.user_integrate.integrate_user` on this
+        system's callables (arguments of :func:`gearbif.kernels.rk.integrate` after them)."""
+        f = self.fields
+        return integrator()(f.rhs, f.jvp, f.events, f.event_grad, f.on_event, args, t0, t1, y0,
+                            mode, V, ctrl, t_out, y_out, mode_out, ev_direction, ev_terminal,
+                            ev_t, ev_index, ev_sign, counters)
 
     def params(self, values: dict | None = None, **overrides) -> np.ndarray:
         """Parameter array p in user units (defaults, then ``values``, then ``overrides``)."""
@@ -161,9 +167,10 @@ class CompiledSystem:
         return out
 
 
-def source_hash(fields: str, entry: str) -> str:
+def source_hash(fields: str) -> str:
+    """SHA-256 of the generated source, the numba version and the kernel sources."""
     h = hashlib.sha256()
-    for part in (fields, entry, numba.__version__, KERNEL_SOURCE_HASH):
+    for part in (fields, numba.__version__, KERNEL_SOURCE_HASH):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
@@ -172,18 +179,17 @@ def source_hash(fields: str, entry: str) -> str:
 def compile_system(system: System) -> CompiledSystem:
     """Generate (once per source) and load the numba module of ``system``.
 
-    Compilation itself is lazy: the first integration in a process compiles
-    (seconds) or loads from numba's cache (a fraction of a second).
+    The system's functions are compiled on import of the generated module (or
+    loaded from numba's cache); the shared integrator on the first integration.
     """
     if not isinstance(system, System):
         raise CaseError(f"system: must be a gearbif.systems.System, got {type(system).__name__}")
-    fields, entry = generate(system)
-    digest = source_hash(fields, entry)
+    fields = generate(system)
+    digest = source_hash(fields)
     name = f"gearbif_sys_{system.name}_{digest[:16]}"
     folder = cache_dir() / "systems" / name
     _ensure_package(folder, {"__init__.py": f'"""Generated for {system.name}."""\n',
-                             "fields.py": fields, "entry.py": entry})
+                             "fields.py": fields})
     _import_package(name, folder)
     fields_mod = importlib.import_module(f"{name}.fields")
-    entry_mod = importlib.import_module(f"{name}.entry")
-    return CompiledSystem(system, fields_mod, entry_mod, digest, folder)
+    return CompiledSystem(system, fields_mod, digest, folder)
