@@ -10,7 +10,9 @@ begins or ends, so the monodromy carries saltation matrices at every crossing.
 
 Prints one JSON object on its last line: the period-1 orbit at omega = 0.8
 (start state, Floquet multipliers, contact crossings per period) and a branch
-continued in omega from 0.8 to 1.6 (its folds and period doublings).
+continued in omega from 0.8 to 1.2 (its folds and period doublings), and the time
+spent in contact per period (Liouville: |mu_1 mu_2| = exp(-c T - c_c t_contact),
+as every saltation matrix here has determinant 1).
 """
 
 import json
@@ -59,12 +61,24 @@ def main() -> dict:
     wall = time.perf_counter()
     fm, orbit = period_one_orbit()
     _, _, info = fm(orbit.x0, orbit.p, False)
-    branch = continue_system(BACKLASH, "omega", 0.8, 1.6, x0=orbit.x0,
-                             options=SystemBranchOptions(ds=0.02, ds_max=0.05))
+    T = fm.period(orbit.p)
+    # contact intervals: from a falling crossing of the lower surface (or a rising one of
+    # the upper) to the next crossing of the same surface
+    times = np.r_[info.event_time, T]
+    in_contact = orbit.x0[0] >= 0.1 or orbit.x0[0] < -0.1
+    t_contact, last = 0.0, 0.0
+    for t in times:
+        if in_contact:
+            t_contact += t - last
+        in_contact = not in_contact
+        last = t
+    branch = continue_system(BACKLASH, "omega", 0.8, 1.2, x0=orbit.x0,
+                             options=SystemBranchOptions(ds=0.05, ds_max=0.2))
     return {"system": BACKLASH.name, "omega": orbit.p, "status": orbit.status,
             "x0": orbit.x0.tolist(),
             "multipliers": [[m.real, m.imag] for m in orbit.multipliers],
-            "crossings": fm.contact_signature(info),
+            "crossings": fm.contact_signature(info), "period": T,
+            "time_in_contact": t_contact,
             "branch_status": branch.status, "branch_points": len(branch.p),
             "folds": branch.folds,
             "period_doublings": sorted(sp.p for sp in branch.points("period_doubling")),
