@@ -11,8 +11,10 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 from examples_path import EXAMPLES, load_example
 
 from gearbif.bifurcation import SystemBranchOptions, continue_system
@@ -62,9 +64,14 @@ def run_example():
 
 
 def cache_files(folder):
-    return {p.name: p.stat().st_mtime_ns for p in folder.rglob("__pycache__/*")}
+    """numba's cache files of the generated module (beside it, or under NUMBA_CACHE_DIR)."""
+    roots = [folder] + ([Path(os.environ["NUMBA_CACHE_DIR"])]
+                        if os.environ.get("NUMBA_CACHE_DIR") else [])
+    return {str(p): p.stat().st_mtime_ns for root in roots for p in root.rglob("*")
+            if p.suffix in (".nbi", ".nbc") and folder.name in str(p)}
 
 
+@pytest.mark.slow
 def test_duffing_example_folds_and_cache():
     first = run_example()
     folds = first["folds"]
@@ -84,6 +91,7 @@ def test_duffing_example_folds_and_cache():
     assert cache_files(csys.module_path) == before
 
 
+@pytest.mark.slow
 def test_duffing_folds_bracketed_by_a_sweep():
     csys = compile_system(ex.DUFFING)
     folds = continue_system(csys, "omega", 0.8, 2.0,

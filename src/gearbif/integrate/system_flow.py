@@ -18,13 +18,14 @@ side is not in the event's direction and does not fire.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..kernels import codes as rk
 from ..kernels.codes import step_control
-from .flow import KernelStatus, check_method
+from .flow import check_method
+from .generic import OdeFlowResult
 
 __all__ = ["SystemFlowResult", "system_flow", "reset_saltation"]
 
@@ -33,19 +34,10 @@ STATUS_TOO_MANY_RESETS = -10
 
 
 @dataclass(frozen=True)
-class SystemFlowResult(KernelStatus):
-    """End state, variational matrix, event log (impacts included), status and counters."""
+class SystemFlowResult(OdeFlowResult):
+    """:class:`~gearbif.integrate.generic.OdeFlowResult` with the number of resets (impacts);
+    the event log includes the reset events."""
 
-    t_end: float
-    y_end: np.ndarray
-    V_end: np.ndarray | None
-    y_out: np.ndarray
-    mode_end: np.ndarray
-    status: int
-    counters: np.ndarray
-    event_t: np.ndarray = field(default_factory=lambda: np.empty(0))
-    event_index: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
-    event_sign: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     resets: int = 0
 
     @property

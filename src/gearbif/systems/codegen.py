@@ -115,6 +115,19 @@ def jvp(t, y, mode, args, V, out):
             out[q, j] = (fp[q] - fm[q]) / (2.0 * h)
 """
 
+def _user_or_fd(parts: list, sources: dict, key: str, k: int, user_prefix: str,
+                fd_prefix: str, fd_source, out: str) -> str:
+    """Append the user's derivative ``key`` of event k (or its finite-difference default)
+    to ``parts``; return the call ``name_k(t, y, args, out)``."""
+    if key in sources:
+        name = f"{user_prefix}_{k}"
+        parts.append(_renamed(sources[key], name))
+    else:
+        name = f"{fd_prefix}_{k}"
+        parts.append(fd_source(k))
+    return f"{name}(t, y, args, {out})"
+
+
 def _dispatch(name: str, sig: str, signature: str, cases: list[str]) -> str:
     """A function whose body runs ``cases[k]`` when its first argument i == k."""
     lines = [f"@njit({sig}, cache=True)", f"def {name}({signature}):"]
@@ -147,22 +160,14 @@ def generate(system: System) -> str:
         es = ev.sources
         parts.append(_renamed(es["function"], f"_u_event_{k}"))
         ev_lines.append(f"    out[{k}] = _u_event_{k}(t, y, args)")
-        if "gradient" in es:
-            parts.append(_renamed(es["gradient"], f"_u_grad_{k}"))
-            grad_cases.append(f"_u_grad_{k}(t, y, args, grad)")
-        else:
-            parts.append(_fd_event_grad(k))
-            grad_cases.append(f"_grad_fd_{k}(t, y, args, grad)")
+        grad_cases.append(_user_or_fd(parts, es, "gradient", k, "_u_grad", "_grad_fd",
+                                      _fd_event_grad, "grad"))
         if ev.has_reset:
             mode_cases.append("pass")
             parts.append(_renamed(es["reset"], f"_u_reset_{k}"))
             reset_cases.append(f"_u_reset_{k}(t, y, args, out)")
-            if "reset_jacobian" in es:
-                parts.append(_renamed(es["reset_jacobian"], f"_u_reset_jac_{k}"))
-                rjac_cases.append(f"_u_reset_jac_{k}(t, y, args, out)")
-            else:
-                parts.append(_fd_reset_jacobian(k))
-                rjac_cases.append(f"_reset_jac_fd_{k}(t, y, args, out)")
+            rjac_cases.append(_user_or_fd(parts, es, "reset_jacobian", k, "_u_reset_jac",
+                                          "_reset_jac_fd", _fd_reset_jacobian, "out"))
         else:
             mode_cases.append(f"mode[{k}] = direction")
             reset_cases.append("out[:] = y")
