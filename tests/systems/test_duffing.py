@@ -108,3 +108,16 @@ def test_duffing_folds_bracketed_by_a_sweep():
     j = int(np.argmax(a[1:] / a[:-1]))          # the jump up from the lower branch
     assert a[j + 1] / a[j] > 1.5
     assert abs(folds[0] - 0.5 * (down[j] + down[j + 1])) <= 1.5 * step
+
+
+def test_branch_in_user_units_whatever_the_engine_scaling():
+    """p_ref only rescales the engine's parameter: the branch and folds stay in user units."""
+    csys = compile_system(ex.DUFFING)
+    a = continue_system(csys, "omega", 0.8, 2.0, options=SystemBranchOptions(ds=0.05, ds_max=0.2))
+    b = continue_system(csys, "omega", 0.8, 2.0,
+                        options=SystemBranchOptions(ds=0.05, ds_max=0.2, p_ref=0.5))
+    assert a.p[0] == b.p[0] == 0.8 and a.p[-1] == b.p[-1] == 2.0
+    np.testing.assert_allclose(b.folds, a.folds, rtol=1e-8)
+    np.testing.assert_allclose(b.engine.p * 0.5, b.p)
+    assert a.parameter == "omega" and a.unit == "rad/s" and a.parameters["F"] == 0.2
+    assert a.to_dict()["source_hash"] == csys.source_hash
