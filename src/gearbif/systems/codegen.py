@@ -38,6 +38,20 @@ from gearbif.kernels.user_integrate import (EVENT_GRAD_SIG, EVENTS_SIG, JVP_SIG,
 N = {n}
 N_EVENTS = {nev}
 FD = {fd!r}
+
+
+# explicit loops: slice assignment would compile numba's broadcasting error messages
+@njit(cache=True)
+def _copy(y, out):
+    for q in range(y.shape[0]):
+        out[q] = y[q]
+
+
+@njit(cache=True)
+def _identity(out):
+    for q in range(out.shape[0]):
+        for r in range(out.shape[1]):
+            out[q, r] = 1.0 if q == r else 0.0
 """
 
 
@@ -170,8 +184,8 @@ def generate(system: System) -> str:
                                           "_reset_jac_fd", _fd_reset_jacobian, "out"))
         else:
             mode_cases.append(f"mode[{k}] = direction")
-            reset_cases.append("out[:] = y")
-            rjac_cases.append("out[:, :] = np.eye(y.shape[0])")
+            reset_cases.append("_copy(y, out)")
+            rjac_cases.append("_identity(out)")
     parts.append("@njit(EVENTS_SIG, cache=True)\ndef events(t, y, mode, args, out):\n"
                  + ("\n".join(ev_lines) if ev_lines else "    pass") + "\n")
     parts.append(_dispatch("event_grad", "EVENT_GRAD_SIG", "i, t, y, mode, args, grad", grad_cases))
