@@ -20,10 +20,9 @@ import time
 
 import numpy as np
 
-from gearbif.bifurcation.system_branch import SystemBranchOptions, continue_system
-from gearbif.periodic import ShootingOptions, find_periodic_orbit
-from gearbif.periodic.system_flowmap import SystemFlowMap
-from gearbif.systems import Event, System, compile_system
+from gearbif.bifurcation.system_branch import SystemBranchOptions, continue_system, system_orbit
+from gearbif.periodic import ShootingOptions
+from gearbif.systems import Event, System
 
 BACKLASH = System(
     name="backlash_oscillator",
@@ -51,10 +50,8 @@ def rhs(t, y, mode, p, out):
 
 def period_one_orbit(omega: float = 0.8, rtol: float = 1e-12, atol: float = 1e-14):
     """The period-1 orbit at ``omega`` by shooting from rest (relaxation first)."""
-    fm = SystemFlowMap(compile_system(BACKLASH), "omega", rtol=rtol, atol=atol)
-    orbit = find_periodic_orbit(fm, np.zeros(2), omega,
-                                ShootingOptions(tol=1e-11, relaxation_periods=200))
-    return fm, orbit
+    return system_orbit(BACKLASH, "omega", omega, rtol=rtol, atol=atol,
+                        shooting=ShootingOptions(tol=1e-11, relaxation_periods=200))
 
 
 def main() -> dict:

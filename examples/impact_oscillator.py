@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
+from gearbif.bifurcation.system_branch import system_orbit
 from gearbif.integrate.system_flow import system_flow
-from gearbif.periodic import ShootingOptions, find_periodic_orbit
-from gearbif.periodic.system_flowmap import SystemFlowMap
-from gearbif.systems import Event, System, compile_system
+from gearbif.periodic import ShootingOptions
+from gearbif.systems import Event, System
 
 IMPACT = System(
     name="impact_oscillator",
@@ -41,10 +41,8 @@ def rhs(t, y, p, out):
 
 def period_one_orbit(omega: float = 0.8, rtol: float = 1e-12, atol: float = 1e-14):
     """The impacting period-1 orbit at ``omega`` by shooting from rest (relaxation first)."""
-    fm = SystemFlowMap(compile_system(IMPACT), "omega", rtol=rtol, atol=atol)
-    orbit = find_periodic_orbit(fm, np.zeros(2), omega,
-                                ShootingOptions(tol=1e-11, relaxation_periods=300))
-    return fm, orbit
+    return system_orbit(IMPACT, "omega", omega, rtol=rtol, atol=atol,
+                        shooting=ShootingOptions(tol=1e-11, relaxation_periods=300))
 
 
 def impacts(fm, orbit):

@@ -31,7 +31,7 @@ _EXPORTS = {
                                        "commuting_symmetries", "critical_basis",
                                        "period_doubling_start", "planet_transpositions")},
     **{name: ".system_branch" for name in ("SystemBranch", "SystemBranchOptions",
-                                           "SystemSpecialPoint", "continue_system")},
+                                           "SystemSpecialPoint", "continue_system", "system_orbit")},
 }
 
 lazy_exports(__name__, _EXPORTS)
@@ -44,4 +44,5 @@ __all__ = ["GearBranch", "GearOrbitProblem", "GearSpecialPoint", "OrbitContinuat
            "DiagramOptions", "OrbitExploration", "BifurcationDiagram", "orbit_diagram",
            "bifurcation_diagram", "period_doubled_branch",
            "FoldCurveOptions", "FoldCurve", "fold_curve", "grazing_curve",
-           "SystemBranch", "SystemBranchOptions", "SystemSpecialPoint", "continue_system"]
+           "SystemBranch", "SystemBranchOptions", "SystemSpecialPoint", "continue_system",
+           "system_orbit"]

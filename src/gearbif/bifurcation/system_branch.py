@@ -29,7 +29,8 @@ from ..periodic.system_flowmap import SystemFlowMap
 from ..systems import CompiledSystem, System, compile_system
 from .orbit_problem import OrbitProblem
 
-__all__ = ["SystemBranchOptions", "SystemSpecialPoint", "SystemBranch", "continue_system"]
+__all__ = ["SystemBranchOptions", "SystemSpecialPoint", "SystemBranch", "continue_system",
+           "system_orbit"]
 
 
 @dataclass(frozen=True)
@@ -193,6 +194,27 @@ def _check_number(name: str, v) -> float:
     return float(v)
 
 
+def system_orbit(system: System | CompiledSystem, parameter: str, value: float, *,
+                 values: dict | None = None, x0=None, period_k: int = 1, t0: float = 0.0,
+                 rtol: float = 1e-11, atol: float = 1e-13, method: str = "dp5",
+                 state_scale: float = 1.0, shooting: ShootingOptions | None = None):
+    """A period-k orbit of a forced user system at ``parameter = value`` by shooting.
+
+    Newton from ``x0`` (default zeros) with relaxation (plain periods, which approach a
+    stable orbit) when it stalls: ``ShootingOptions(tol=1e-10, relaxation_periods=50,
+    max_iter=40)`` unless ``shooting`` is given. Returns ``(flowmap, PeriodicOrbit)``;
+    the orbit's ``status`` says whether it converged.
+    """
+    csys = system if isinstance(system, CompiledSystem) else compile_system(system)
+    fm = SystemFlowMap(csys, parameter, values, period_k=period_k, t0=t0, rtol=rtol, atol=atol,
+                       state_scale=state_scale, method=method)
+    guess = np.zeros(csys.n) if x0 is None else np.asarray(x0, dtype=float)
+    orbit = find_periodic_orbit(fm, guess, _check_number(parameter, value),
+                                shooting or ShootingOptions(tol=1e-10, relaxation_periods=50,
+                                                            max_iter=40))
+    return fm, orbit
+
+
 def continue_system(system: System | CompiledSystem, parameter: str, p_from: float,
                     p_to: float, *, values: dict | None = None, x0=None, period_k: int = 1,
                     t0: float = 0.0, options: SystemBranchOptions | None = None,
@@ -209,8 +231,7 @@ def continue_system(system: System | CompiledSystem, parameter: str, p_from: flo
     values : dict, optional
         Values of the other parameters (default: the system's).
     x0 : (n,) initial guess of the orbit's start state (default zeros); the
-        start orbit is found by shooting with relaxation (plain periods) when
-        Newton alone fails, so a stable orbit is found from a rough guess.
+        start orbit is found by :func:`system_orbit` (shooting with relaxation).
     period_k, t0 : the orbits' period in forcing periods, the section's phase.
     options : SystemBranchOptions; shooting : ShootingOptions of the start orbit.
     progress : callable ``(step, u, lambda, ds)`` passed to the engine.
@@ -222,12 +243,9 @@ def continue_system(system: System | CompiledSystem, parameter: str, p_from: flo
     p_to = _check_number("to", p_to)
     if p_from == p_to:
         raise CaseError("from/to: the parameter range is empty")
-    fm = SystemFlowMap(csys, parameter, values, period_k=period_k, t0=t0, rtol=opts.rtol,
-                       atol=opts.atol, state_scale=opts.state_scale, method=opts.method)
-    guess = np.zeros(csys.n) if x0 is None else np.asarray(x0, dtype=float)
-    start = find_periodic_orbit(fm, guess, p_from,
-                                shooting or ShootingOptions(tol=1e-10, relaxation_periods=50,
-                                                            max_iter=40))
+    fm, start = system_orbit(csys, parameter, p_from, values=values, x0=x0, period_k=period_k,
+                             t0=t0, rtol=opts.rtol, atol=opts.atol, method=opts.method,
+                             state_scale=opts.state_scale, shooting=shooting)
     prob = OrbitProblem(fm, opts.p_ref, name=f"period-{period_k} orbits of {csys.system.name}")
     fixed = {k: v for k, v in fm.parameters(p_from).items() if k != parameter}
     unit = csys.system.units.get(parameter, "")

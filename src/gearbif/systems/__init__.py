@@ -104,8 +104,11 @@ signature each, cached with its generated module.
 Flows, periodic orbits and branches of a compiled system:
 :func:`gearbif.integrate.system_flow.system_flow`,
 :class:`gearbif.periodic.system_flowmap.SystemFlowMap`,
-:func:`gearbif.bifurcation.system_branch.continue_system` (branches in the
-user's parameter units).
+:func:`gearbif.bifurcation.system_branch.system_orbit` (one periodic orbit by
+shooting), :func:`gearbif.bifurcation.system_branch.continue_system` (branches in the
+user's parameter units: ``SystemBranch.p``, ``.folds``, ``.special_points``).
+Resets (impacts) are applied by the driver ``system_flow`` between kernel calls
+(the reset event is terminal for the kernel), with their saltation matrix.
 
 Cache directory
 ---------------

@@ -22,10 +22,10 @@ import os
 import sys
 import tempfile
 from dataclasses import dataclass
+from importlib.metadata import version
 from pathlib import Path
 from types import ModuleType
 
-import numba
 import numpy as np
 
 from ..kernels.caching import KERNEL_SOURCE_HASH
@@ -170,7 +170,7 @@ class CompiledSystem:
 def source_hash(fields: str) -> str:
     """SHA-256 of the generated source, the numba version and the kernel sources."""
     h = hashlib.sha256()
-    for part in (fields, numba.__version__, KERNEL_SOURCE_HASH):
+    for part in (fields, version("numba"), KERNEL_SOURCE_HASH):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
