@@ -9,6 +9,7 @@ from gearbif.analysis import (
     event_section,
     is_closed_curve,
     stroboscopic_period,
+    transient_drift,
 )
 from gearbif.model.case import CaseError
 
@@ -68,6 +69,32 @@ def test_period_beyond_k_max_not_reported():
     x = _periodic_sequence(5, 300, noise=0.0)
     assert stroboscopic_period(x, k_max=4).period is None
     assert stroboscopic_period(x, k_max=5).period == 5
+
+
+def test_long_period_beyond_k_max_is_counted_as_clusters():
+    """A period-20 sequence: no period <= 8, but 20 distinct points, and period 20 when allowed."""
+    base = np.random.default_rng(5).normal(size=(20, 2))
+    x = np.tile(base, (25, 1))
+    assert stroboscopic_period(x, k_max=8).period is None
+    assert count_distinct_points(x, 1e-6) == 20
+    assert stroboscopic_period(x, k_max=20).period == 20
+
+
+def test_transient_drift_of_a_decaying_spiral_and_of_stationary_samples():
+    """delta ~ 1 for a decaying transient; -> 0 like 1/N for samples of a stationary orbit."""
+    n = np.arange(400)
+    r = np.exp(-0.01 * n)
+    spiral = np.c_[r * np.cos(0.9 * n), r * np.sin(0.9 * n)]
+    assert transient_drift(spiral) > 0.5
+    # a rotation by an irrational angle: the halves' means and spreads agree to O(1/N)
+    drifts = []
+    for m in (400, 4000):
+        a = 2 * np.pi * (np.sqrt(5) - 1) / 2 * np.arange(m)
+        drifts.append(transient_drift(np.c_[np.cos(a), np.sin(a)]))
+    assert drifts[0] < 0.02 and drifts[1] < drifts[0] / 5
+    assert transient_drift(np.ones((10, 2))) == 0.0
+    with pytest.raises(CaseError, match="samples"):
+        transient_drift(np.ones((3, 2)))
 
 
 def test_henon_correlation_dimension():

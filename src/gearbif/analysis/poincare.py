@@ -48,7 +48,7 @@ its largest gaps, so the two ends of the tree's longest path are about one
 tree edge apart, while for an arc they are the arc's far-apart ends.
 :func:`is_closed_curve` checks all four; it is geometric only and cannot tell
 an invariant circle from a closed one-dimensional chaotic set, which the 0-1
-test or the Lyapunov exponent does (see :mod:`gearbif.analysis.classify`).
+test or the Lyapunov exponent does (see :mod:`gearbif.analysis.verdict_rules`).
 """
 
 from __future__ import annotations

@@ -32,11 +32,25 @@ WORKERS_HELP = ("processes computing at once (default: the cores available; 1: i
 METHODS = ("dop853", "dp5", "Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
 
 
-def add_integration_options(parser: argparse.ArgumentParser, transient: int, periods: int) -> None:
-    """Options shared by ``simulate`` and ``sweep``: load, integration, coordinate."""
+def add_integration_options(parser: argparse.ArgumentParser, transient: int, periods: int,
+                            verdict_transient: int | None = None) -> None:
+    """Options shared by ``simulate`` and ``sweep``: load, integration, coordinate.
+
+    With ``verdict_transient`` (``sweep``) ``--transient`` defaults to None: the
+    command resolves it with :func:`resolve_transient` (``transient`` for a plain
+    run, ``verdict_transient`` with ``--verdict``, as ``gearbif classify``).
+    """
     parser.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
-    parser.add_argument("--transient", type=int, default=transient, metavar="N",
-                        help="mesh periods integrated and discarded first (default %(default)s)")
+    if verdict_transient is None:
+        parser.add_argument("--transient", type=int, default=transient, metavar="N",
+                            help="mesh periods integrated and discarded first (default "
+                                 "%(default)s)")
+    else:
+        parser.add_argument("--transient", type=int, default=None, metavar="N",
+                            help=f"mesh periods integrated and discarded first (default "
+                                 f"{transient}; with --verdict {verdict_transient}, that of "
+                                 f"gearbif classify)")
+        parser.set_defaults(plain_transient=transient, verdict_transient=verdict_transient)
     parser.add_argument("--periods", type=int, default=periods, metavar="N",
                         help="mesh periods recorded (default %(default)s)")
     parser.add_argument("--samples-per-period", type=int, default=100, metavar="N",
@@ -53,6 +67,12 @@ def add_integration_options(parser: argparse.ArgumentParser, transient: int, per
                         help="recorded coordinate (default %(default)s = sun rotation x base "
                              "radius [m]; e.g. planet1.u, sun.x [m], sun.theta [rad], "
                              "mesh:sun-planet1 [m], force:ring-planet2 [N])")
+
+
+def resolve_transient(args: argparse.Namespace, verdict: bool) -> None:
+    """Fill in a ``--transient`` left at None (see :func:`add_integration_options`)."""
+    if args.transient is None:
+        args.transient = args.verdict_transient if verdict else args.plain_transient
 
 
 def options_from(args: argparse.Namespace) -> SimulationOptions:

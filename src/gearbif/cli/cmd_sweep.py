@@ -18,7 +18,8 @@ import argparse
 import sys
 
 from gearbif.cli.cmd_simulate import (_CASE_HELP, WORKERS_HELP, add_integration_options,
-                                      check_coordinate_option, options_from, positive_frequency)
+                                      check_coordinate_option, options_from, positive_frequency,
+                                      resolve_transient)
 from gearbif.integrate.result import FailedRunError
 from gearbif.model.case import CaseError
 
@@ -39,7 +40,10 @@ def register(subparsers) -> None:
                         help="grid points (mesh frequencies, FROM and TO included)")
     parser.add_argument("--direction", default="up", choices=("up", "down", "both"),
                         help="sweep direction (default up); both: an up and a down branch")
-    add_integration_options(parser, transient=950, periods=50)
+    from gearbif.analysis.verdict_options import VerdictOptions
+
+    add_integration_options(parser, transient=950, periods=50,
+                            verdict_transient=VerdictOptions().transient_periods)
     parser.add_argument("--verdict", action="store_true",
                         help="the regime verdict at every point (chained along the branch): "
                              "--transient periods, then evidence up to --max-periods, then "
@@ -130,14 +134,16 @@ def run(args: argparse.Namespace) -> int:
 
     positive_frequency("--from", args.f_from)
     positive_frequency("--to", args.f_to)
-    if not args.f_from < args.f_to:
-        raise CaseError(f"--from: must be smaller than --to, got {args.f_from:g} >= {args.f_to:g}")
+    if not (args.f_from < args.f_to or (args.points == 1 and args.f_from == args.f_to)):
+        raise CaseError(f"--from: must be smaller than --to (or equal to it with --points 1), "
+                        f"got {args.f_from:g} >= {args.f_to:g}")
     if args.points < 1:
         raise CaseError(f"--points: must be an integer >= 1, got {args.points}")
     if args.poincare_every < 1 or args.poincare_every > args.periods:
         raise CaseError(f"--poincare-every: must be between 1 and --periods = {args.periods}, "
                         f"got {args.poincare_every}")
     check_workers(args.workers, "--workers")
+    resolve_transient(args, args.verdict)
     opts = options_from(args)
     verdict = _verdict_options(args, opts)
     check_output_file("--out", args.out)

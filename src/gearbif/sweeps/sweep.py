@@ -196,8 +196,9 @@ def _grid(lo, hi, points, names, positive) -> tuple[float, ...]:
     lo = _finite(lo, names[0], positive)
     hi = _finite(hi, names[1], positive)
     points = _positive_int(points, "points")
-    if not lo < hi:
-        raise CaseError(f"{names[0]}: must be smaller than {names[1]}, got {lo:g} >= {hi:g}")
+    if not (lo < hi or (points == 1 and lo == hi)):
+        raise CaseError(f"{names[0]}: must be smaller than {names[1]} (or equal to it for one "
+                        f"point), got {lo:g} >= {hi:g}")
     return tuple(float(v) for v in np.linspace(lo, hi, points))
 
 
