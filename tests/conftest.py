@@ -33,6 +33,25 @@ def rot_branch(rot_model):
     return continue_orbits(rot_model, 1500.0, 1950.0)
 
 
+@pytest.fixture(scope="session")
+def default_verdict():
+    """``default_verdict(case_name, f_hz)``: the verdict with default options, computed once per run.
+
+    The chaotic reference points of docs/REGIMES.md cost tens of seconds each; the
+    tests that need the same verdict share it.
+    """
+    from gearbif.analysis.verdict import classify_operating_point
+
+    cache = {}
+
+    def get(case_name: str, f_hz: float):
+        key = (case_name, float(f_hz))
+        if key not in cache:
+            cache[key] = classify_operating_point(case_name, float(f_hz))
+        return cache[key]
+    return get
+
+
 def _process_table() -> dict:
     """pid -> (parent pid, state) of every process (``ps -A -o pid=,ppid=,stat=``)."""
     out = subprocess.run(["ps", "-A", "-o", "pid=,ppid=,stat="], capture_output=True, text=True,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import pytest
 
 from gearbif import build_model, load_case
+from gearbif.sweeps.verdicts import verdict_record
 from gearbif.analysis.verdict import (SYMMETRY_BROKEN, SYMMETRY_SYMMETRIC, VerdictOptions,
                                       classify_operating_point)
 
@@ -20,8 +21,8 @@ def full():
     return build_model(load_case("masoumi2015-translational"))
 
 
-def test_periodic_point_with_contact_loss_is_periodic_by_proof_in_few_periods(full):
-    v = classify_operating_point(full, 5300.0)
+def test_periodic_point_with_contact_loss_is_periodic_by_proof_in_few_periods(default_verdict):
+    v = default_verdict("masoumi2015-translational", 5300.0)
     assert (v.regime, v.period, v.rule) == ("periodic", 1, "P"), v.reasons
     assert v.orbit.stable and v.orbit.max_multiplier < 1 - 1e-3
     assert v.symmetry == "symmetric" and v.measures["imbalance_relative"] < 1e-9
@@ -32,21 +33,28 @@ def test_periodic_point_with_contact_loss_is_periodic_by_proof_in_few_periods(fu
 
 
 @pytest.mark.slow
-def test_chaotic_point_with_a_lyapunov_time_of_fifty_periods_is_chaotic_and_unbalanced(full):
+def test_chaotic_point_with_a_lyapunov_time_of_fifty_periods_is_chaotic_and_unbalanced(
+        default_verdict):
     """4975 Hz: lambda_1 T ~ 0.015, resolved within the default budget."""
-    v = classify_operating_point(full, 4975.0)
+    v = default_verdict("masoumi2015-translational", 4975.0)
     assert (v.regime, v.rule) == ("chaotic", "C"), v.reasons
     lam = v.lyapunov
     assert lam.exponent - 3 * lam.error > 0 and 0.005 < lam.per_period < 0.05
     assert v.symmetry == "symmetry broken"
     assert v.measures["imbalance_relative"] > 100 * SYMMETRY_BROKEN
     assert v.budget["evidence_periods"] <= VerdictOptions().max_periods
+    # the section agrees, below the deciding exponent: a cloud of distinct points (measured
+    # 1.0 of the samples distinct) on which the 0-1 test over the principal observables
+    # says chaotic (measured K = 0.98 against the threshold 0.8)
+    th = VerdictOptions().thresholds
+    assert v.section.geometry == "cloud" and v.section.distinct_fraction > 0.9
+    assert v.section.zero_one_k > th.zero_one_chaos
 
 
 @pytest.mark.slow
-def test_chaos_that_keeps_the_symmetry(full):
+def test_chaos_that_keeps_the_symmetry(default_verdict):
     """8200 Hz: chaotic (lambda_1 T ~ 0.07) and symmetric: the sun bearing carries nothing."""
-    v = classify_operating_point(full, 8200.0)
+    v = default_verdict("masoumi2015-translational", 8200.0)
     assert v.regime == "chaotic" and v.lyapunov.exponent - 3 * v.lyapunov.error > 0
     assert v.symmetry == "symmetric"
     assert v.measures["imbalance_relative"] < SYMMETRY_SYMMETRIC
@@ -55,7 +63,13 @@ def test_chaos_that_keeps_the_symmetry(full):
 def test_a_short_budget_on_a_chaotic_point_says_undetermined_with_the_numbers(full):
     opts = VerdictOptions(transient_periods=200, max_periods=150, shooting=False)
     v = classify_operating_point(full, 4975.0, options=opts)
+    w = classify_operating_point(full, 4975.0, options=opts)
     assert v.regime in ("undetermined", "not_settled"), v.reasons
     assert v.reasons and ("not resolved" in v.reasons[-1] or "too few periods" in v.reasons[-1]
                           or "drift" in v.reasons[-1] or "leaving" in v.reasons[-1])
     assert v.confidence == 0.0
+    # same inputs, the identical verdict, bit for bit (a chaotic trajectory included): what
+    # lets every entry point give the same answer (tests/cli/test_verdict_agreement.py)
+    a, _ = verdict_record(v)
+    b, _ = verdict_record(w)
+    assert a == b
