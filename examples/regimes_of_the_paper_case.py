@@ -4,7 +4,7 @@ Every row is one call of :func:`gearbif.analysis.verdict.classify_operating_poin
 with default options from the static equilibrium (what ``gearbif classify CASE
 --mesh-frequency F`` prints): nothing in the document is written by hand.
 
-    python examples/regimes_of_the_paper_case.py --out docs/REGIMES.md     # ~10 minutes
+    python examples/regimes_of_the_paper_case.py --out docs/REGIMES.md     # ~5 minutes
     python examples/regimes_of_the_paper_case.py --quick                   # a short look
 
 The reference points are the frequencies that earlier brute-force sweeps of
