@@ -12,7 +12,7 @@ its static equilibrium.
 
 Usage::
 
-    python benchmarks/bench_verdict.py [--points 5300 4975 8200] [--case masoumi2015-translational]
+    python benchmarks/bench_verdict.py [--points 5300 3000 4975 8200 7200] [--case masoumi2015-translational]
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def fixed_budget(model, f: float) -> tuple[float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="masoumi2015-translational")
-    ap.add_argument("--points", type=float, nargs="+", default=[5300.0, 4975.0, 8200.0])
+    ap.add_argument("--points", type=float, nargs="+", default=[5300.0, 3000.0, 4975.0, 8200.0, 7200.0])
     args = ap.parse_args()
     model = build_model(load_case(args.case))
     classify_operating_point(model, args.points[0])          # compile / load the caches
