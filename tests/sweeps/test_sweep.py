@@ -216,6 +216,7 @@ def test_a_failed_point_in_the_middle_is_recorded_and_plotted_as_failed(model, m
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"f_from": -1.0}, "f_from"), ({"f_from": 3000.0, "f_to": 2000.0}, "f_from"),
+    ({"f_from": 3000.0, "f_to": 3000.0}, "f_from"),     # equal ends: only for one point
     ({"points": 0}, "points"), ({"direction": "sideways"}, "direction"),
     ({"coordinate": "sun.x"}, "coordinate"), ({"coordinate": "mesh:nope"}, "coordinate"),
     ({"poincare_every": 60}, "poincare_every"), ({"torque": float("nan")}, "torque"),
@@ -224,6 +225,11 @@ def test_bad_input_names_the_parameter(model, kwargs, match):
     args = {"f_from": 2000.0, "f_to": 3000.0, "points": 3, **kwargs}
     with pytest.raises(CaseError, match=match):
         frequency_sweep_spec(model, args.pop("f_from"), args.pop("f_to"), args.pop("points"), **args)
+
+
+def test_a_one_point_grid_may_give_equal_ends(model):
+    spec = frequency_sweep_spec(model, 2500.0, 2500.0, 1)
+    assert spec.values == (2500.0,)
 
 
 def _strip_timing(sweep):
