@@ -38,3 +38,11 @@ __all__ = [
     "from_json",
     "continue_fold", "fold_initial_point", "fold_problem", "split_fold_state",
 ]
+
+# equilibria with Hopf points, limit-cycle branches, switching at Hopf points
+from .cycles import LimitCycleBranch, continue_limit_cycle  # noqa: E402
+from .equilibria import EquilibriumBranch, HopfPoint, continue_equilibria  # noqa: E402
+from .hopf import continue_from_hopf, cycle_from_hopf  # noqa: E402
+
+__all__ += ["LimitCycleBranch", "continue_limit_cycle", "EquilibriumBranch", "HopfPoint",
+            "continue_equilibria", "continue_from_hopf", "cycle_from_hopf"]

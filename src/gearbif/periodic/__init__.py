@@ -14,3 +14,9 @@ __all__ = ["FlowMap", "FlowInfo", "FlowCounters", "GearFlowMap", "OdeFlowMap", "
            "ShootingOptions", "PeriodicOrbit", "ShootingSystem", "find_periodic_orbit", "floquet",
            "stability_margin", "is_stable", "STABILITY_TOL", "gear_periodic_orbit",
            "orbit_samples", "OrbitSamples", "grazing_margins", "GrazingMargins", "initial_guess"]
+
+# limit cycles of autonomous systems (phase condition, the period unknown)
+from .autonomous import AutonomousFlow, CycleFlow  # noqa: E402
+from .limit_cycle import LimitCycle, LimitCycleOptions, find_limit_cycle  # noqa: E402
+
+__all__ += ["AutonomousFlow", "CycleFlow", "LimitCycle", "LimitCycleOptions", "find_limit_cycle"]

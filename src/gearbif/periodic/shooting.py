@@ -288,7 +288,8 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
     opts = options or ShootingOptions()
     if flowmap.autonomous:
         raise NotImplementedError("find_periodic_orbit: autonomous systems need a phase "
-                                  "condition and the period as unknown (not implemented)")
+                                  "condition and the period as unknown: use "
+                                  "gearbif.periodic.find_limit_cycle")
     sys = ShootingSystem(flowmap)
     before = flowmap.counters.snapshot()
     wall = time.perf_counter()
