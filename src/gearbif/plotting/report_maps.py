@@ -50,15 +50,30 @@ def _map_pair(fe, te, grids, title, **mesh):
     return fig, axs, m
 
 
+#: line style and colour of each kind of two-parameter curve on the map (extend with
+#: :func:`register_curve_style`)
+CURVE_STYLES = {"fold": ("-", "black"), "grazing": ("--", "#b15928"),
+                "period_doubling": ("-.", "#6a3d9a"), "neimark_sacker": (":", "#1f78b4")}
+CURVE_NAMES = {"period_doubling": "period-doubling", "neimark_sacker": "Neimark–Sacker"}
+
+
+def register_curve_style(kind: str, linestyle: str, colour: str, name: str | None = None) -> None:
+    """How curves of ``kind`` are drawn by :func:`overlay_curves` (hook for new curve kinds)."""
+    CURVE_STYLES[str(kind)] = (str(linestyle), str(colour))
+    if name is not None:
+        CURVE_NAMES[str(kind)] = str(name)
+
+
 def overlay_curves(axs, curves) -> list:
-    """Draw continuation boundaries (fold / grazing curves in f x T) on map panels; legend handles."""
+    """Draw continuation boundaries (fold, grazing, period-doubling, Neimark-Sacker curves in
+    f x T) on map panels; legend handles."""
     handles = []
-    styles = {"fold": ("-", "black"), "grazing": ("--", "#b15928")}
     for c in curves or ():
-        ls, col = styles.get(c.kind, (":", "0.2"))
+        ls, col = CURVE_STYLES.get(c.kind, (":", "0.2"))
         for ax in np.atleast_1d(axs):
             ax.plot(c.mesh_frequency_hz, c.torque, ls, color=col, lw=1.8)
-        label = c.kind + (f" ({c.mesh}, {c.side})" if c.kind == "grazing" and c.mesh else "") + " curve"
+        label = (CURVE_NAMES.get(c.kind, c.kind)
+                 + (f" ({c.mesh}, {c.side})" if c.kind == "grazing" and c.mesh else "") + " curve")
         handles.append(Line2D([], [], ls=ls, color=col, lw=1.8, label=label))
     return handles
 
@@ -85,8 +100,10 @@ def _marks(axs, mr, fe, te) -> list:
 def map_figures(mr, name: str, curves=()) -> list:
     """Regime map of the stored verdicts (up and down sweeps side by side) and RMS map.
 
-    ``curves``: fold / grazing curves from two-parameter continuation
-    (:func:`gearbif.bifurcation.fold_curve`) overlaid as boundaries. The
+    ``curves``: fold / grazing / period-doubling / Neimark-Sacker curves from
+    two-parameter continuation (:func:`gearbif.bifurcation.fold_curve`,
+    :func:`gearbif.bifurcation.multiplier_curve.period_doubling_curve`, ...) overlaid as
+    boundaries. The
     regime figure's :attr:`Fig.legend` lists its legend entries.
     """
     from matplotlib.colors import ListedColormap, LogNorm
