@@ -1,15 +1,12 @@
-"""Jitted periodically forced systems with known period-doubling and Neimark-Sacker curves.
+"""A jitted parametrically forced system with known period-doubling curves.
 
 * Damped Mathieu equation, args = [c, delta, eps]:  x'' + c x' + (delta + eps cos t) x = 0,
   period 2 pi. Undamped, the first instability tongue (a multiplier -1 of x = 0) is bounded
   by delta = 1/4 +- eps/2 - eps^2/8 -+ eps^3/32 - eps^4/384 + O(eps^5) (from the Mathieu
   characteristic values a_1, b_1 = 1 +- q - q^2/8 -+ q^3/64 - q^4/1536 with
   delta = a/4, q = 2 eps); a small damping c shifts the edges by about c^2 / (4 eps).
-* Rotating focus, args = [p1, p2]:
-      x' = p1 x - y - x (x^2 + y^2),   y' = x + p2 y - y (x^2 + y^2),
-  taken over the period T = 1 (a map of period 1). x = 0 is a fixed point with
-  eigenvalues (p1 + p2)/2 +- i sqrt(1 - (p1 - p2)^2/4), so a Neimark-Sacker curve of the
-  time-1 map is p2 = -p1 (|p1| < 1) with rotation angle theta = sqrt(1 - p1^2).
+
+The Neimark-Sacker test system is ``focus_rhs`` of ``autonomous_systems.py``.
 """
 
 import numpy as np
@@ -30,28 +27,6 @@ def mathieu_jvp(t, y, mode, args, V, out):
     for j in range(V.shape[1]):
         out[0, j] = V[1, j]
         out[1, j] = -k * V[0, j] - c * V[1, j]
-
-
-@njit(cache=True)
-def focus_rhs(t, y, mode, args, out):
-    p1, p2 = args[0], args[1]
-    r2 = y[0] * y[0] + y[1] * y[1]
-    out[0] = p1 * y[0] - y[1] - y[0] * r2
-    out[1] = y[0] + p2 * y[1] - y[1] * r2
-
-
-@njit(cache=True)
-def focus_jvp(t, y, mode, args, V, out):
-    p1, p2 = args[0], args[1]
-    x0, x1 = y[0], y[1]
-    r2 = x0 * x0 + x1 * x1
-    a = p1 - r2 - 2 * x0 * x0
-    b = -1.0 - 2 * x0 * x1
-    c = 1.0 - 2 * x0 * x1
-    d = p2 - r2 - 2 * x1 * x1
-    for j in range(V.shape[1]):
-        out[0, j] = a * V[0, j] + b * V[1, j]
-        out[1, j] = c * V[0, j] + d * V[1, j]
 
 
 def mathieu_edges(eps):

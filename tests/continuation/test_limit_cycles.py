@@ -1,6 +1,6 @@
 """Limit cycles of autonomous systems, Hopf points and branch switching, against known values.
 
-* Hopf normal form (``autonomous_systems.py``): cycles r^2 = -mu / s of period exactly 2 pi,
+* Hopf normal form (``focus_rhs`` of ``autonomous_systems.py`` with p1 = p2 = mu): cycles r^2 = -mu / s of period exactly 2 pi,
   non-trivial multiplier exp(2 s r^2 2 pi) = exp(-4 pi mu) (supercritical, s = -1).
 * Van der Pol x'' - mu (1 - x^2) x' + x = 0: T(1) = 6.663286859323130 (high-precision value,
   e.g. Strogatz, *Nonlinear Dynamics and Chaos*, Ex. 7.6 and the literature cited there);
@@ -18,8 +18,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from autonomous_systems import (bruss_jvp, bruss_rhs, hopf_jvp, hopf_rhs, saddle_jvp, saddle_rhs,
-                                vdp_jvp, vdp_rhs)
+from autonomous_systems import bruss_jvp, bruss_rhs, focus_jvp, focus_rhs, vdp_jvp, vdp_rhs
 from gearbif.continuation import ContinuationOptions
 from gearbif.continuation.cycles import continue_limit_cycle
 from gearbif.continuation.equilibria import continue_equilibria, hopf_test
@@ -92,7 +91,7 @@ def test_van_der_pol_relaxation_asymptotics(vdp, vdp_cycle):
 
 @pytest.mark.parametrize("s", [-1.0, 1.0])
 def test_hopf_normal_form(s):
-    flow = _flow(hopf_rhs, hopf_jvp, lambda mu: np.array([mu, s]), "mu")
+    flow = _flow(focus_rhs, focus_jvp, lambda mu: np.array([mu, mu, s]), "mu")
     eq = continue_equilibria(flow, np.zeros(2), -0.5, p_min=-0.5, p_max=0.5,
                              options=ContinuationOptions(ds=0.05, ds_max=0.1))
     assert eq.status == "bound" and len(eq.hopf_points) == 1
@@ -144,7 +143,8 @@ def test_brusselator_hopf_and_first_cycles():
 
 
 def test_neutral_saddle_is_not_a_hopf_point():
-    flow = _flow(saddle_rhs, saddle_jvp, lambda p: np.array([p]))
+    # the focus with p1 = 3 + p, p2 = -3: real eigenvalues (|p1 - p2| > 2) summing to p
+    flow = _flow(focus_rhs, focus_jvp, lambda p: np.array([3.0 + p, -3.0, -1.0]))
     eq = continue_equilibria(flow, np.zeros(2), -0.5, p_min=-0.5, p_max=0.5,
                              options=ContinuationOptions(ds=0.1, ds_max=0.2))
     assert eq.hopf_points == ()

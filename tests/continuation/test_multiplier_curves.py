@@ -1,8 +1,9 @@
 """Two-parameter curves of period doublings and Neimark-Sacker points against known curves.
 
-``multiplier_systems.py``: the Mathieu equation's first tongue (multiplier -1 of x = 0,
-edges delta = 1/4 +- eps/2 - eps^2/8 -+ eps^3/32 - eps^4/384 + O(eps^5)) and a rotating focus
-whose time-1 map has the Neimark-Sacker curve p2 = -p1 with angle theta = sqrt(1 - p1^2).
+The Mathieu equation's first tongue (``multiplier_systems.py``: multiplier -1 of x = 0,
+edges delta = 1/4 +- eps/2 - eps^2/8 -+ eps^3/32 - eps^4/384 + O(eps^5)) and a focus
+(``autonomous_systems.py``) whose time-1 map has the Neimark-Sacker curve p2 = -p1 with
+angle theta = sqrt(1 - p1^2).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from gearbif.continuation.multiplier_curves import (continue_neimark_sacker,
                                                     split_neimark_sacker_state,
                                                     split_period_doubling_state)
 from gearbif.periodic import OdeFlowMap
-from multiplier_systems import focus_jvp, focus_rhs, mathieu_edges, mathieu_jvp, mathieu_rhs
+from autonomous_systems import focus_jvp, focus_rhs
+from multiplier_systems import mathieu_edges, mathieu_jvp, mathieu_rhs
 
 DAMPING = 1e-3        # separates the two multipliers at the edge (-1 and -exp(-2 pi c))
 
@@ -64,7 +66,7 @@ def test_mathieu_tongue_edges(mathieu, side):
 
 
 def test_rotating_focus_neimark_sacker_curve():
-    fm = OdeFlowMap(focus_rhs, focus_jvp, lambda p: np.array([p[0], p[1]]), 1.0, 2,
+    fm = OdeFlowMap(focus_rhs, focus_jvp, lambda p: np.array([p[0], p[1], -1.0]), 1.0, 2,
                     rtol=1e-11, atol=1e-13)
     res, jac, d1, d2 = flowmap_functions(fm)
     br = continue_neimark_sacker(res, jac, np.zeros(2), 0.01, 0.0,
