@@ -8,6 +8,8 @@
   large mu, Dorodnitsyn's T = (3 - 2 ln 2) mu + 3 a mu^(-1/3) - (2/3) ln(mu) / mu + O(1 / mu)
   with a = 2.338107410459767 the first zero of -Ai.
 * Brusselator: Hopf at b = 1 + a^2 with omega = a.
+* Twisted bundle: a period doubling and a Neimark-Sacker point of the unit circle cycle
+  at known parameters with known multipliers.
 """
 
 from __future__ import annotations
@@ -18,14 +20,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from autonomous_systems import bruss_jvp, bruss_rhs, focus_jvp, focus_rhs, vdp_jvp, vdp_rhs
+from autonomous_systems import (bruss_jvp, bruss_rhs, focus_jvp, focus_rhs, twisted_jvp,
+                                twisted_rhs, vdp_jvp, vdp_rhs)
 from gearbif.continuation import ContinuationOptions
 from gearbif.continuation.cycles import continue_limit_cycle
 from gearbif.continuation.equilibria import continue_equilibria, hopf_test
 from gearbif.continuation.hopf import continue_from_hopf, cycle_from_hopf
 from gearbif.model.case import CaseError
 from gearbif.periodic.autonomous import AutonomousFlow
-from gearbif.periodic.limit_cycle import find_limit_cycle
+from gearbif.periodic.limit_cycle import LimitCycleOptions, find_limit_cycle
 
 T_VDP_1 = 6.663286859323130
 AIRY_ZERO = 2.338107410459767
@@ -140,6 +143,9 @@ def test_brusselator_hopf_and_first_cycles():
     assert br.status == "bound" and br.p[-1] == pytest.approx(4.0)
     assert np.all(np.diff(br.amplitude[:, 0]) > 0) and np.all(br.stable)
     assert br.counters["segments"] >= 2                   # the section was renewed
+    assert f"after {br.counters['continuation_steps']} steps" in br.stop_reason
+    d = br.to_dict()
+    assert d["gearbif_version"] and d["p"] == br.p.tolist() and d["parameter"] == "b"
 
 
 def test_neutral_saddle_is_not_a_hopf_point():
@@ -171,5 +177,47 @@ def test_bad_input(vdp):
         find_limit_cycle(vdp, np.zeros(2), 6.0, 1.0)
     with pytest.raises(CaseError, match="x0"):
         find_limit_cycle(vdp, np.zeros(3), 6.0, 1.0)
+    bad = find_limit_cycle(vdp, np.array([2.0, 0.0]), 6.5, 1.0,
+                           options=LimitCycleOptions(max_iter=0))
+    assert not bad.converged and "maximum iterations" in bad.status
+    with pytest.raises(CaseError, match="cycle: not converged"):
+        continue_limit_cycle(vdp, bad, p_max=2.0)
+    with pytest.raises(CaseError, match="options.tol"):
+        LimitCycleOptions(tol=2.0)
     with pytest.raises(CaseError, match="jvp"):
         AutonomousFlow(vdp_rhs, None, lambda mu: np.array([mu]), 2)
+
+
+@pytest.fixture(scope="module")
+def twisted():
+    def build(a_of_p, b, kappa):
+        return AutonomousFlow(twisted_rhs, twisted_jvp,
+                              lambda p: np.array([a_of_p(p), b, kappa]), 4, rtol=1e-11,
+                              atol=1e-13)
+    return build
+
+
+def test_period_doubling_of_a_cycle(twisted):
+    flow = twisted(lambda p: p - 0.5, 0.5, 0.5)        # transverse rates p and p - 1
+    c = find_limit_cycle(flow, np.array([1.0, 0, 0, 0]), 6.3, -0.3)
+    assert c.converged and abs(c.period - 2 * np.pi) < 1e-10
+    np.testing.assert_allclose(sorted(c.multipliers.real),
+                               sorted([-np.exp(-0.6 * np.pi), -np.exp(-2.6 * np.pi),
+                                       np.exp(-4 * np.pi)]), rtol=1e-7, atol=1e-11)
+    br = continue_limit_cycle(flow, c, p_min=-0.3, p_max=0.3,
+                              options=ContinuationOptions(ds=0.05, ds_max=0.1))
+    (pd,) = br.special_points
+    assert pd.kind == "period_doubling" and pd.located and abs(pd.p) < 1e-9
+    assert abs(pd.data["multiplier"] + 1) < 1e-9
+    assert np.all(br.stable == (br.p < 0))
+
+
+def test_neimark_sacker_of_a_cycle(twisted):
+    flow = twisted(lambda p: p, 0.0, 0.3)              # transverse pair exp(2 pi (p +- 0.3 i))
+    c = find_limit_cycle(flow, np.array([1.0, 0, 0, 0]), 6.3, -0.3)
+    br = continue_limit_cycle(flow, c, p_min=-0.3, p_max=0.3,
+                              options=ContinuationOptions(ds=0.05, ds_max=0.1))
+    (ns,) = br.special_points
+    assert ns.kind == "neimark_sacker" and abs(ns.p) < 1e-9
+    mu = ns.data["multiplier"]
+    assert abs(abs(mu) - 1) < 1e-9 and abs(np.angle(mu) - 0.6 * np.pi) < 1e-9

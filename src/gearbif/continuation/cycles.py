@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -88,7 +89,9 @@ class LimitCycleBranch:
         return [sp for sp in self.special_points if sp.kind == kind]
 
     def to_dict(self) -> dict:
-        return {"parameter": self.parameter, "p": self.p.tolist(), "period": self.period.tolist(),
+        """Plain JSON data of the branch (with the gearbif version)."""
+        from .._version import __version__
+        return {"gearbif_version": __version__, "parameter": self.parameter, "p": self.p.tolist(), "period": self.period.tolist(),
                 "amplitude": self.amplitude.tolist(), "stable": self.stable.tolist(),
                 "status": self.status, "stop_reason": self.stop_reason,
                 "special_points": [{"kind": sp.kind, "p": sp.p, "period": float(sp.u[-1]),
@@ -269,11 +272,15 @@ def _cycle_branch(segments, flow, before, wall, renewed: bool) -> LimitCycleBran
 
     stable = np.array([bool(r[4][r[3]]) if r[4] is not None else False for r in rows], dtype=bool)
     status, reason, stop = last.status, last.stop_reason, dict(last.stop)
+    total = sum(b.n_steps for b in segments)
+    if len(segments) > 1:      # the engine counted the steps of its own segment only
+        reason = re.sub(r"after \d+ steps", f"after {total} steps", reason)
+        stop["steps"] = total
     if renewed:      # the last segment stopped to renew the section but no steps were left
         status, reason = "max_steps", f"reached max_steps at p={p[-1]:.10g}"
         stop = {**stop, "kind": "max_steps", "option": "max_steps"}
     counters = {"points": m, "segments": len(segments),
-                "continuation_steps": sum(b.n_steps for b in segments),
+                "continuation_steps": total,
                 "residual_evaluations": sum(b.n_residual_evals for b in segments),
                 **flow.counters.since(before), "seconds": time.perf_counter() - wall}
     return LimitCycleBranch(
