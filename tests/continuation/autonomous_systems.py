@@ -10,7 +10,6 @@
   (r' linearised at r^2 = mu: -2 mu). With p1 != p2 (test_multiplier_curves.py) the
   origin has eigenvalues (p1 + p2)/2 +- i sqrt(1 - (p1 - p2)^2/4): over the period T = 1 its
   time-1 map has the Neimark-Sacker curve p2 = -p1 (|p1| < 1), angle theta = sqrt(1 - p1^2).
-* Van der Pol, args = [mu]:  x' = y,  y' = mu (1 - x^2) y - x.
 * Twisted bundle, args = [a, b, kappa], state (x, z, u, w):
       (x, z)' = Hopf normal form with mu = 1 (the cycle x^2 + z^2 = 1 of period 2 pi, theta' = 1),
       (u, w)' = kappa J (u, w) + (a I + b [[x, z], [z, -x]]) (u, w) - (u^2 + w^2) (u, w).
@@ -47,23 +46,6 @@ def focus_jvp(t, y, mode, args, V, out):
     for j in range(V.shape[1]):
         out[0, j] = a * V[0, j] + b * V[1, j]
         out[1, j] = c * V[0, j] + d * V[1, j]
-
-
-@njit(cache=True)
-def vdp_rhs(t, y, mode, args, out):
-    mu = args[0]
-    out[0] = y[1]
-    out[1] = mu * (1.0 - y[0] * y[0]) * y[1] - y[0]
-
-
-@njit(cache=True)
-def vdp_jvp(t, y, mode, args, V, out):
-    mu = args[0]
-    a = -2.0 * mu * y[0] * y[1] - 1.0
-    d = mu * (1.0 - y[0] * y[0])
-    for j in range(V.shape[1]):
-        out[0, j] = V[1, j]
-        out[1, j] = a * V[0, j] + d * V[1, j]
 
 
 @njit(cache=True)

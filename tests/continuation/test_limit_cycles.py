@@ -14,14 +14,16 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from autonomous_systems import (bruss_jvp, bruss_rhs, focus_jvp, focus_rhs, twisted_jvp,
-                                twisted_rhs, vdp_jvp, vdp_rhs)
+                                twisted_rhs)
 from gearbif.continuation import ContinuationOptions
 from gearbif.continuation.cycles import continue_limit_cycle
 from gearbif.continuation.equilibria import continue_equilibria, hopf_test
@@ -29,6 +31,13 @@ from gearbif.continuation.hopf import continue_from_hopf, cycle_from_hopf
 from gearbif.model.case import CaseError
 from gearbif.periodic.autonomous import AutonomousFlow
 from gearbif.periodic.limit_cycle import LimitCycleOptions, find_limit_cycle
+
+ROOT = Path(__file__).resolve().parents[2]
+_spec = importlib.util.spec_from_file_location("van_der_pol_example",
+                                               ROOT / "examples" / "van_der_pol.py")
+vdp_example = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(vdp_example)       # the example's jitted rhs, jvp (van der Pol)
+vdp_rhs, vdp_jvp = vdp_example.rhs, vdp_example.jvp
 
 T_VDP_1 = 6.663286859323130
 AIRY_ZERO = 2.338107410459767

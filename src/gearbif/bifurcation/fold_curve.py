@@ -98,7 +98,8 @@ class FoldCurve:
     Attributes
     ----------
     case_name : str
-    kind : ``"fold"`` or ``"grazing"``; ``mesh``, ``side`` for grazing.
+    kind : ``"fold"``, ``"grazing"``, ``"period_doubling"`` or ``"neimark_sacker"``
+        (:mod:`gearbif.bifurcation.multiplier_curve`); ``mesh``, ``side`` for grazing.
     period_k : period of the orbits [mesh periods].
     mesh_frequency_hz, torque : (m,) the curve [Hz], [N m].
     states : (m, 2n) kernel states of the orbits on the curve.

@@ -88,12 +88,17 @@ class _Derivatives:
         given = self.dfdp1 if which == 1 else self.dfdp2
         if given is not None:
             return np.asarray(given(u, p1, p2), dtype=float)
+        hi, lo, h = self._shifted(p1, p2, which)
+        return (self.f(u, *hi) - self.f(u, *lo)) / (2.0 * h)
+
+    def _shifted(self, p1, p2, which: int):
+        """(p1, p2) with p_which moved by +h and -h, and h."""
         p = [p1, p2]
         h = self.eps * max(1.0, abs(p[which - 1]))
         hi, lo = list(p), list(p)
         hi[which - 1] += h
         lo[which - 1] -= h
-        return (self.f(u, *hi) - self.f(u, *lo)) / (2.0 * h)
+        return hi, lo, h
 
     def fuu(self, u, w, p1, p2):
         """The matrix F_uu[w, .]."""
@@ -102,11 +107,7 @@ class _Derivatives:
 
     def fup(self, u, p1, p2, which: int) -> np.ndarray:
         """The matrix F_{u p_k} (apply it to the eigenvector(s))."""
-        p = [p1, p2]
-        h = self.eps * max(1.0, abs(p[which - 1]))
-        hi, lo = list(p), list(p)
-        hi[which - 1] += h
-        lo[which - 1] -= h
+        hi, lo, h = self._shifted(p1, p2, which)
         return (self.fu(u, *hi) - self.fu(u, *lo)) / (2.0 * h)
 
 
