@@ -36,7 +36,7 @@ from ..model.case import CaseError
 from ..periodic.autonomous import AutonomousFlow
 from ..periodic.limit_cycle import LimitCycle, split_trivial_multiplier
 from ..periodic.shooting import floquet
-from .branch import Branch, SpecialPoint
+from .branch import SpecialPoint
 from .engine import continuation
 from .options import ContinuationOptions
 from .problem import ContinuationProblem
