@@ -14,35 +14,32 @@ Modules: :mod:`.problem`, :mod:`.options`, :mod:`.newton` (correctors),
 :mod:`.events` (event tests and location), :mod:`.engine` (driver),
 :mod:`.branch` (results), :mod:`.switching` (branch switching, diagram graph),
 :mod:`.twoparam` (fold curves).
+
+
+The exports are imported on first use (:mod:`gearbif._lazy`): importing the
+package loads neither the gear model nor networkx until they are needed.
 """
 
-from .branch import BRANCH_STATUSES, Branch, SpecialPoint, from_jsonable, to_jsonable
-from .engine import branch_tangent, continuation
-from .events import MULTIPLIER_KINDS, critical_multiplier, multiplier_counts
-from .newton import (NewtonResult, arclength_weights, newton_bordered, newton_fixed_parameter,
-                     weighted_dot, weighted_norm)
-from .options import ContinuationOptions
-from .problem import ContinuationProblem
-from .switching import (Exploration, diagram_graph, explore, from_json, perturb_along, to_graphml,
-                        to_json)
-from .twoparam import continue_fold, fold_initial_point, fold_problem, split_fold_state
+from .._lazy import lazy_exports
 
-__all__ = [
-    "BRANCH_STATUSES", "Branch", "SpecialPoint", "to_jsonable", "from_jsonable",
-    "continuation", "branch_tangent",
-    "MULTIPLIER_KINDS", "multiplier_counts", "critical_multiplier",
-    "NewtonResult", "newton_bordered", "newton_fixed_parameter", "arclength_weights",
-    "weighted_dot", "weighted_norm",
-    "ContinuationOptions", "ContinuationProblem",
-    "Exploration", "diagram_graph", "explore", "perturb_along", "to_graphml", "to_json",
-    "from_json",
-    "continue_fold", "fold_initial_point", "fold_problem", "split_fold_state",
-]
+_EXPORTS = {
+    **dict.fromkeys(("BRANCH_STATUSES", "Branch",
+                     "SpecialPoint", "from_jsonable", "to_jsonable"), ".branch"),
+    **dict.fromkeys(("branch_tangent", "continuation"), ".engine"),
+    **dict.fromkeys(("MULTIPLIER_KINDS", "critical_multiplier", "multiplier_counts"), ".events"),
+    **dict.fromkeys(("NewtonResult", "arclength_weights", "newton_bordered",
+                     "newton_fixed_parameter", "weighted_dot", "weighted_norm"), ".newton"),
+    **dict.fromkeys(("ContinuationOptions",), ".options"),
+    **dict.fromkeys(("ContinuationProblem",), ".problem"),
+    **dict.fromkeys(("Exploration", "diagram_graph", "explore", "from_json", "perturb_along",
+                     "to_graphml", "to_json"), ".switching"),
+    **dict.fromkeys(("continue_fold", "fold_initial_point",
+                     "fold_problem", "split_fold_state"), ".twoparam"),
+    **dict.fromkeys(("LimitCycleBranch", "continue_limit_cycle"), ".cycles"),
+    **dict.fromkeys(("EquilibriumBranch", "HopfPoint", "continue_equilibria"), ".equilibria"),
+    **dict.fromkeys(("continue_from_hopf", "cycle_from_hopf"), ".hopf"),
+}
 
-# equilibria with Hopf points, limit-cycle branches, switching at Hopf points
-from .cycles import LimitCycleBranch, continue_limit_cycle  # noqa: E402
-from .equilibria import EquilibriumBranch, HopfPoint, continue_equilibria  # noqa: E402
-from .hopf import continue_from_hopf, cycle_from_hopf  # noqa: E402
+lazy_exports(__name__, _EXPORTS)
 
-__all__ += ["LimitCycleBranch", "continue_limit_cycle", "EquilibriumBranch", "HopfPoint",
-            "continue_equilibria", "continue_from_hopf", "cycle_from_hopf"]
+__all__ = sorted(_EXPORTS)

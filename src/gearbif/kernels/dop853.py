@@ -18,15 +18,40 @@ form of :func:`gearbif.kernels.stages.dense_eval` with 8 rows.
 
 The coefficients are scipy's published tables
 (``scipy.integrate._ivp.dop853_coefficients``), frozen by numba as constants.
+That table module needs only numpy; it is loaded by itself, because importing
+the package ``scipy.integrate`` costs about a second at every start.
 """
+
+import importlib.util
+import os
+import sys
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _dc
 
 from .codes import C_NFEV, template
 from .stages import combo, scaled_error_sumsq
 
+
+
+def _scipy_tableau():
+    """scipy's DOP853 coefficient module, without importing ``scipy.integrate``."""
+    name = "scipy.integrate._ivp.dop853_coefficients"
+    if name in sys.modules:
+        return sys.modules[name]
+    scipy_spec = importlib.util.find_spec("scipy")
+    path = os.path.join(os.path.dirname(scipy_spec.origin), "integrate", "_ivp",
+                        "dop853_coefficients.py")
+    if not os.path.isfile(path):                     # another layout: the ordinary import
+        from scipy.integrate._ivp import dop853_coefficients
+        return dop853_coefficients
+    spec = importlib.util.spec_from_file_location("_gearbif_dop853_coefficients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dc = _scipy_tableau()
 N_STAGES = 12                       # stages of the step; stage 12 = FSAL f(t+h, y_new)
 FSAL = 12
 N_STAGES_EXTENDED = 16              # + 3 extra stages for the dense output

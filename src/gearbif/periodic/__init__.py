@@ -2,21 +2,25 @@
 
 F(x, p) = phi_{kT}(x; p) - x with F_x = M - I (M: monodromy from the variational
 equations), so that Newton and the continuation share residual and Jacobian.
+
+The exports are imported on first use (:mod:`gearbif._lazy`): importing the
+package loads neither the gear model nor networkx until they are needed.
 """
 
-from .flowmap import FlowCounters, FlowInfo, FlowMap, GearFlowMap, OdeFlowMap, contact_signature
-from .gear_orbits import (GrazingMargins, OrbitSamples, gear_periodic_orbit, grazing_margins,
-                          initial_guess, orbit_samples)
-from .shooting import (STABILITY_TOL, PeriodicOrbit, ShootingOptions, ShootingSystem,
-                       find_periodic_orbit, floquet, is_stable, stability_margin)
+from .._lazy import lazy_exports
 
-__all__ = ["FlowMap", "FlowInfo", "FlowCounters", "GearFlowMap", "OdeFlowMap", "contact_signature",
-           "ShootingOptions", "PeriodicOrbit", "ShootingSystem", "find_periodic_orbit", "floquet",
-           "stability_margin", "is_stable", "STABILITY_TOL", "gear_periodic_orbit",
-           "orbit_samples", "OrbitSamples", "grazing_margins", "GrazingMargins", "initial_guess"]
+_EXPORTS = {
+    **dict.fromkeys(("FlowCounters", "FlowInfo", "FlowMap", "GearFlowMap", "OdeFlowMap",
+                     "contact_signature"), ".flowmap"),
+    **dict.fromkeys(("GrazingMargins", "OrbitSamples", "gear_periodic_orbit", "grazing_margins",
+                     "initial_guess", "orbit_samples"), ".gear_orbits"),
+    **dict.fromkeys(("STABILITY_TOL", "PeriodicOrbit", "ShootingOptions", "ShootingSystem",
+                     "find_periodic_orbit", "floquet", "is_stable", "stability_margin"),
+                    ".shooting"),
+    **dict.fromkeys(("AutonomousFlow", "CycleFlow"), ".autonomous"),
+    **dict.fromkeys(("LimitCycle", "LimitCycleOptions", "find_limit_cycle"), ".limit_cycle"),
+}
 
-# limit cycles of autonomous systems (phase condition, the period unknown)
-from .autonomous import AutonomousFlow, CycleFlow  # noqa: E402
-from .limit_cycle import LimitCycle, LimitCycleOptions, find_limit_cycle  # noqa: E402
+lazy_exports(__name__, _EXPORTS)
 
-__all__ += ["AutonomousFlow", "CycleFlow", "LimitCycle", "LimitCycleOptions", "find_limit_cycle"]
+__all__ = sorted(_EXPORTS)
