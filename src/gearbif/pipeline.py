@@ -22,7 +22,9 @@
    same start state (the same inputs give the identical verdict, which is
    checked) and its recorded response saved (``examples/*.npz``): no
    classification of its own;
-6. the **report** ``report.html`` (+ ``report.json``) and ``run.json``, the
+6. the **report** ``report.html`` (+ ``report.json``), built from the saved
+   files, every figure of it also as PNG with the data drawn as NPZ in
+   ``figures/``, and ``run.json``, the
    manifest of the run (case, options, gearbif version, command line, timings,
    files, the verdicts of the examples and a digest of the sweep's and the
    map's verdicts: counts, every undetermined / not settled point with its
@@ -290,7 +292,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
     from .io.branches import branch_document
-    from .plotting.report import RegimeExample, build_report, example_source, publish
+    from .plotting.report import build_report, publish
     from .sweeps import frequency_sweep
 
     say = log or (lambda msg: None)
@@ -407,12 +409,12 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
                 "options": opts.to_dict(), "files": files, "timings": timings, "notes": notes,
                 "summary": summary, "report": "report.html"}
     save_json(_jsonable(manifest), out / "run.json")
-    items = [case, sweep] + ([map_result] if map_result is not None else [])
-    items += [branch[0]] if branch is not None else []
-    items += [RegimeExample(e["simulation"], e["verdict"], example_source(e)) for e in examples]
-    items.append(manifest)
     say("report: building")
-    rep = build_report(items, out / "report.html", title=f"gearbif analysis of {case.name}")
+    # from the saved files (the provenance lists them); every figure also as PNG + NPZ
+    rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
+                       figure_dir=out / "figures")
+    files["report"] = "report.html"
+    files["figures"] = sorted(Path(p).relative_to(out).as_posix() for p in rep.figure_files)
     stage("report", t0)
     timings["total"] = round(time.perf_counter() - t_start, 3)
     manifest["timings"] = timings

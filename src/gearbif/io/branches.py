@@ -46,6 +46,9 @@ def branch_document(branch, case=None, options=None, command_line=None) -> dict:
            "case_toml": None if case is None else dumps_case(case),
            "options": None if options is None else jsonable(getattr(options, "__dict__", options))}
     doc.update(jsonable(branch.to_dict()))
+    states = np.asarray(branch.states, dtype=float)
+    if states.ndim == 2 and states.shape[0] == len(branch) and states.shape[1] > 0:
+        doc["states"] = states.tolist()
     return doc
 
 
@@ -97,7 +100,7 @@ def _special_point(s: dict, where: str, period_k: int):
 
 
 def _branch(case_name: str, parameter: str, period_k: int, rows: list, specials: list,
-            status: str, stop_reason: str, counters: dict):
+            status: str, stop_reason: str, counters: dict, states=None):
     from ..bifurcation import GearBranch
 
     def col(key, dtype=float):
@@ -106,7 +109,8 @@ def _branch(case_name: str, parameter: str, period_k: int, rows: list, specials:
     return GearBranch(case_name=case_name, parameter=parameter, period_k=period_k,
                       mesh_frequency_hz=col("mesh_frequency_hz"), torque=col("torque"),
                       rms=col("rms"), stable=col("stable", bool),
-                      spectral_radius=col("spectral_radius"), states=np.empty((len(rows), 0)),
+                      spectral_radius=col("spectral_radius"),
+                      states=np.empty((len(rows), 0)) if states is None else states,
                       special_points=tuple(specials), status=status, stop_reason=stop_reason,
                       counters=counters)
 
@@ -122,11 +126,18 @@ def load_branch(doc: dict):
     rows = _points(F.required(doc, "branch"), "branch")
     specials = [_special_point(s, f"special_points[{i}]", period_k)
                 for i, s in enumerate(F.sequence(doc.get("special_points", []), "special_points"))]
+    states = None
+    if doc.get("states") is not None:
+        raw = F.sequence(doc["states"], "states", length=len(rows))
+        for i, row in enumerate(raw):
+            for j, x in enumerate(F.sequence(row, f"states[{i}]", length=len(raw[0]))):
+                F.number(x, f"states[{i}][{j}]")
+        states = np.array(raw, dtype=float).reshape(len(rows), -1)
     return _branch(F.string(doc.get("case", ""), "case"),
                    F.string(F.required(doc, "parameter"), "parameter", choices=PARAMETERS),
                    period_k, rows, specials, F.string(doc.get("status", ""), "status"),
                    F.string(doc.get("stop_reason", ""), "stop_reason"),
-                   F.mapping(doc.get("counters", {}), "counters"))
+                   F.mapping(doc.get("counters", {}), "counters"), states)
 
 
 def load_continuation(doc: dict) -> list:

@@ -77,6 +77,7 @@ class ReportResult:
     notes: tuple
     status: str = "ok"
     asset_dir: str | None = None
+    figure_files: tuple = ()
 
 
 @dataclass
@@ -89,6 +90,7 @@ class _Inputs:
     runs: list = field(default_factory=list)        # run manifests
     curves: list = field(default_factory=list)      # FoldCurve (continuation boundaries)
     sources: list = field(default_factory=list)
+    files: list = field(default_factory=list)       # (path, what): every file read
     notes: list = field(default_factory=list)
 
 
@@ -123,11 +125,14 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
         raise CaseError(f"results: an empty name ({src!r}) is not a file, directory or case")
     if p.is_dir():
         if (p / "run.json").is_file():
+            acc.files.append((p / "run.json", "run manifest (case, options, version, timings)"))
             _collect_run(acc, _json_object(p / "run.json", str(p / "run.json")), p)
         elif (p / "manifest.json").is_file():
             from ..maps import read_manifest, read_map
 
-            acc.maps.append((read_map(p), src, read_manifest(p).get("case_toml")))
+            mr = read_map(p)
+            acc.files.append((p, f"map store ({len(mr.points)} points)"))
+            acc.maps.append((mr, src, read_manifest(p).get("case_toml")))
         else:
             raise CaseError(f"{src}: not a gearbif run or map directory (no run.json or manifest.json)")
     elif p.exists() and not p.is_file():
@@ -138,6 +143,7 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
 
         meta = read_metadata(p)
         res = load_result(p)
+        acc.files.append((p, f"{type(res).__name__} (gearbif {meta.get('gearbif_version', '?')})"))
         case = _case_from_toml(meta.get("case_toml"), src)
         if case is not None:
             _add_case(acc, case, src)
@@ -147,6 +153,7 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
         fmt = doc.get("format") if isinstance(doc, dict) else None
         if fmt in (BRANCH_FORMAT, CONTINUATION_FORMAT):
             branches, toml = branches_from_document(doc, src)
+            acc.files.append((p, f"continuation branches ({len(branches)})"))
             if toml:
                 _add_case(acc, _case_from_toml(toml, src), src)
             acc.branches += [(b, src) for b in branches]
@@ -157,6 +164,7 @@ def _collect_path(acc: _Inputs, p: Path, raw) -> None:
                             "result files, map directories, branch JSON (gearbif run, gearbif "
                             "continue --out) or a run directory)")
     elif p.suffix.lower() == ".toml" or p.is_file():
+        acc.files.append((p, "case file"))
         _add_case(acc, load_case(p), src)
     elif not p.exists() and src in builtin_case_names():
         _add_case(acc, load_case(src), f"built-in case {src}")
@@ -227,6 +235,7 @@ def _collect_run(acc: _Inputs, doc: dict, folder: Path) -> None:
             continue
         from ..io import load_result
 
+        acc.files.append((path, "example response (the recorded response of a verdict)"))
         acc.examples.append(RegimeExample(load_result(path), ex.get("verdict"),
                                           example_source(ex)))
 
@@ -325,12 +334,26 @@ def _case_sections(case, acc: _Inputs, doc: dict) -> list:
     return [sec, modes], model
 
 
-def _run_section(runs: list, doc: dict) -> rs.Section | None:
-    if not runs:
-        return None
-    sec = rs.Section("Run and provenance", "run")
-    doc["runs"] = runs
-    for r in runs:
+def _where(path: Path, base: Path) -> str:
+    """``path`` relative to the report's folder when inside it, else absolute."""
+    path = Path(path).resolve()
+    try:
+        return path.relative_to(base.resolve()).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def _provenance_section(acc: _Inputs, doc: dict, base: Path) -> rs.Section:
+    """The files the report was built from (and what was given in memory), then the runs."""
+    sec = rs.Section("Provenance", "run")
+    rows = [[_where(p, base), what] for p, what in acc.files]
+    rows += [["(in memory, not saved)", s.replace("in-memory ", "")] for s in acc.sources
+             if s.startswith("in-memory ")]
+    doc["files_read"] = [{"file": r[0], "what": r[1]} for r in rows]
+    sec.blocks.append(rs.Table(["file", "what"], rows, "Files this report was built from "
+                               "(paths relative to the report's folder)"))
+    doc["runs"] = acc.runs
+    for r in acc.runs:
         sec.blocks.append(rs.Para(f"gearbif run of case {r.get('case', '?')} with gearbif "
                                   f"{r.get('gearbif_version', '?')}, {r.get('created', '')}; "
                                   f"command: {' '.join(r.get('command_line') or []) or '—'}."))
@@ -377,10 +400,12 @@ def _render_html(title: str, meta: str, sections: list) -> str:
     e = html.escape
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
            f"<title>{e(title)}</title>", f"<style>{CSS}</style></head><body>",
-           f"<h1>{e(title)}</h1>", f'<p class="meta">{e(meta)}</p>', "<nav><ul>"]
-    out += [f'<li><a href="#{e(s.anchor)}">{e(s.title)}</a></li>' for s in sections]
-    out.append("</ul></nav>")
-    for s in sections:
+           f"<h1>{e(title)}</h1>"]
+    nav = ["<nav><ul>"] + [f'<li><a href="#{e(s.anchor)}">{e(s.title)}</a></li>'
+                           for s in sections] + ["</ul></nav>", f'<p class="meta">{e(meta)}</p>']
+    for k, s in enumerate(sections):
+        if k == 1:
+            out += nav      # the answer first, then the contents and the details
         out.append(f'<section id="{e(s.anchor)}"><h2>{e(s.title)}</h2>')
         for b in s.blocks:
             if isinstance(b, rs.Para):
@@ -398,6 +423,8 @@ def _render_html(title: str, meta: str, sections: list) -> str:
             elif isinstance(b, rs.Details):
                 out.append(f"<details><summary>{e(b.summary)}</summary><pre>{e(b.text)}</pre></details>")
         out.append("</section>")
+    if len(sections) < 2:
+        out += nav
     out.append("</body></html>")
     return "\n".join(out) + "\n"
 
@@ -424,7 +451,7 @@ def _render_md(title: str, meta: str, sections: list, asset_dir: Path) -> tuple[
                     "|" + "---|" * len(b.header)] + [
                     "| " + " | ".join(cell(c) for c in r) + " |" for r in b.rows] + [""]
             elif isinstance(b, rs.Fig):
-                name = f"{len(files) + 1:02d}_{re.sub(r'[^A-Za-z0-9_.-]', '_', b.name)}.png"
+                name = figure_stem(len(files) + 1, b) + ".png"
                 files.append((asset_dir / name, b.png))
                 out += [f"![{_md(b.caption)}]({asset_dir.name}/{name})", "", f"*{_md(b.caption)}*", ""]
             elif isinstance(b, rs.Details):  # an HTML <pre> block: escaped, blank lines allowed
@@ -434,7 +461,8 @@ def _render_md(title: str, meta: str, sections: list, asset_dir: Path) -> tuple[
 
 
 # --------------------------------------------------------------------------- the report
-def build_report(results, out_path, fmt: str = "html", title: str | None = None) -> ReportResult:
+def build_report(results, out_path, fmt: str = "html", title: str | None = None,
+                 figure_dir=None) -> ReportResult:
     """Write one analysis report of ``results`` to ``out_path`` (+ JSON beside it).
 
     Parameters
@@ -448,6 +476,10 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None)
         the PNGs go to the folder ``<stem>_files`` beside the file.
     title : str, optional
         Default "gearbif report: <case name>".
+    figure_dir : path, optional
+        Also write every figure there as ``NN_<name>.png`` with the data drawn
+        beside it as ``NN_<name>.npz`` (:func:`~gearbif.plotting.report_sections.figure_data`);
+        created if missing.
 
     Returns
     -------
@@ -478,17 +510,22 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None)
     doc = {"format": REPORT_FORMAT, "format_version": 1, "title": title, "created": created,
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
-    sections, model = _case_sections(case, acc, doc)
+    details, model = _case_sections(case, acc, doc)
+    from .report_contact import contact_section
     from .report_examples import examples_section
     from .report_maps import maps_section
+    from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    sections += [s for s in (sweeps_section(acc.sweeps, model, doc, special),
-                             maps_section(acc.maps, doc, acc.curves),
-                             rs.branches_section(acc.branches, acc.sweeps, doc, special),
-                             rs.special_section(special),
-                             examples_section(acc.examples, model, doc),
-                             _run_section(acc.runs, doc)) if s is not None]
+    results = [s for s in (sweeps_section(acc.sweeps, model, doc, special),
+                           contact_section(acc.sweeps, acc.branches, model, doc),
+                           maps_section(acc.maps, doc, acc.curves),
+                           rs.branches_section(acc.branches, acc.sweeps, doc, special),
+                           rs.special_section(special),
+                           examples_section(acc.examples, model, doc)) if s is not None]
+    # the answer first (regimes, special points, jumps), then the results, then the case
+    sections = [summary_section(acc.sweeps, acc.maps, special, case, doc)] + results + details
+    sections.append(_provenance_section(acc, doc, out.parent))
     missing = [name for name, have in (("sweeps", acc.sweeps), ("maps", acc.maps),
                                        ("continuation branches", acc.branches),
                                        ("example simulations", acc.examples)) if not have]
@@ -512,7 +549,36 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None)
             atomic_write(path, data)
         atomic_write(out, text.encode("utf-8"))
     atomic_write(json_path, (json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n").encode("utf-8"))
-    publish(out, json_path, *([] if asset_dir is None else asset_dir.iterdir()))
-    n_fig = sum(isinstance(b, rs.Fig) for s in sections for b in s.blocks)
-    return ReportResult(str(out), str(json_path), fmt, n_fig, tuple(s.title for s in sections),
-                        tuple(notes), "ok", None if asset_dir is None else str(asset_dir))
+    figures = [b for s in sections for b in s.blocks if isinstance(b, rs.Fig)]
+    written = write_figures(figures, figure_dir) if figure_dir is not None else []
+    publish(out, json_path, *([] if asset_dir is None else asset_dir.iterdir()), *written)
+    return ReportResult(str(out), str(json_path), fmt, len(figures), tuple(s.title for s in sections),
+                        tuple(notes), "ok", None if asset_dir is None else str(asset_dir),
+                        tuple(str(p) for p in written))
+
+
+def figure_stem(k: int, fig: rs.Fig) -> str:
+    """File stem of the k-th figure (1-based): ``03_sweep_1``."""
+    return f"{k:02d}_{re.sub(r'[^A-Za-z0-9_.-]', '_', fig.name)}"
+
+
+def write_figures(figures, folder) -> list[Path]:
+    """Every figure as PNG and the data drawn as NPZ in ``folder``; the paths written."""
+    import io as _io
+
+    import numpy as np
+
+    from ..io import atomic_write
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for k, fig in enumerate(figures, start=1):
+        stem = figure_stem(k, fig)
+        atomic_write(folder / f"{stem}.png", fig.png)
+        buf = _io.BytesIO()
+        np.savez_compressed(buf, **fig.data, caption=np.array(fig.caption),
+                            gearbif_version=np.array(__version__))
+        atomic_write(folder / f"{stem}.npz", buf.getvalue())
+        written += [folder / f"{stem}.png", folder / f"{stem}.npz"]
+    return written

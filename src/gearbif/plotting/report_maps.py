@@ -37,14 +37,29 @@ def map_point_key(p: dict) -> tuple:
     return verdict_regime_key(p.get("verdict"), p.get("status", "ok"))
 
 
-def _map_pair(fe, te, grids, title, **mesh):
-    """Up and down panels (frequency x torque) of one quantity."""
+def scaled_rows(mr) -> dict:
+    """{torque index: reference torque} of the map rows whose every point is scaled."""
+    rows = {}
+    for p in mr.points:
+        rows.setdefault(p["torque_index"], []).append(p.get("scaled_from_torque"))
+    return {i: t0[0] for i, t0 in rows.items() if t0 and all(t is not None for t in t0)
+            and len(set(t0)) == 1}
+
+
+def _map_pair(fe, te, grids, title, torques=(), scaled=None, **mesh):
+    """Up and down panels (frequency x torque) of one quantity; ticks at the computed torques,
+    rows scaled from another torque marked "(scaled)"."""
     fig = _figure((12.0, min(1.6 + 0.9 * max(len(te) - 1, 2), 7.0) + 1.0))
     axs = fig.subplots(1, 2, sharey=True)
     for ax, d in zip(axs, ("up", "down")):
         m = ax.pcolormesh(fe, te, grids[d], edgecolors="white", linewidth=0.4, **mesh)
         ax.set_title(f"{'↑ up' if d == 'up' else '↓ down'} sweeps")
         ax.set_xlabel("mesh frequency f_m [Hz]")
+    if len(torques):
+        scaled = scaled or {}
+        axs[0].set_yticks(list(torques), [f"{t:.4g}" + (f"\n(scaled from {scaled[i]:.4g})"
+                                                           if i in scaled else "")
+                                          for i, t in enumerate(torques)])
     axs[0].set_ylabel("sun torque T [N m]")
     fig.suptitle(title)
     return fig, axs, m
@@ -104,8 +119,9 @@ def map_figures(mr, name: str, curves=()) -> list:
     grids = {d: np.vectorize(lambda k: cats.index(k if k is not None else ("missing", None)),
                              otypes=[float])(g) for d, g in keys.items()}
     cmap = ListedColormap([regime_colour(k) for k in present] + [MISSING])
+    ticks = dict(torques=mr.grid.torque, scaled=scaled_rows(mr))
     fig, axs, _ = _map_pair(fe, te, grids, f"Regime map of {mr.case_name}: mesh frequency × torque",
-                            cmap=cmap, vmin=-0.5, vmax=len(cats) - 0.5)
+                            cmap=cmap, vmin=-0.5, vmax=len(cats) - 0.5, **ticks)
     handles = regime_legend(present) + _marks(axs, mr, fe, te) + overlay_curves(axs, curves)
     if any(k is None for g in keys.values() for k in g.ravel()):
         handles.append(Patch(facecolor=MISSING, edgecolor="0.3", linewidth=0.5, label="not computed"))
@@ -121,13 +137,22 @@ def map_figures(mr, name: str, curves=()) -> list:
     allr = np.concatenate([r.ravel() for r in rms.values()])
     good = allr[np.isfinite(allr) & (allr > 0)]
     if good.size:
+        from matplotlib.colors import Normalize
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
         fac, unit = si_scale(good, "m")
+        lo, hi = good.min() * fac, max(good.max(), 1.01 * good.min()) * fac
+        log = hi / lo > 30      # a log scale only where it spans decades
         fig, axs, m = _map_pair(fe, te, {d: np.ma.masked_invalid(r * fac) for d, r in rms.items()},
                                 f"RMS map of {mr.case_name}", cmap="viridis",
-                                norm=LogNorm(good.min() * fac, max(good.max(), 1.01 * good.min()) * fac))
-        fig.colorbar(m, ax=axs, label=f"RMS of sun u = r·θ [{unit}]")
+                                norm=LogNorm(lo, hi) if log else Normalize(lo, hi), **ticks)
+        cb = fig.colorbar(m, ax=axs, label=f"RMS of sun u = r·θ [{unit}]")
+        if log:     # plain numbers at 1, 2, 5 per decade (not "6×10⁰")
+            cb.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+            cb.ax.yaxis.set_minor_formatter(NullFormatter())
         out.append(figure_png(fig, f"{name}_rms", "RMS (mean removed) of the sun rotation "
-                              "(arc length u = r·θ) over the map, logarithmic colour scale."))
+                              "(arc length u = r·θ) over the map" + (", logarithmic colour scale." if log else ".")))
     return out
 
 

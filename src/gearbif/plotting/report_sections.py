@@ -46,13 +46,18 @@ class Table:
 
 @dataclass
 class Fig:
-    """A PNG figure (``name``: file stem in the Markdown format; ``legend``: its legend's labels)."""
+    """A PNG figure (``name``: file stem; ``legend``: its legend's labels).
+
+    ``data``: the data drawn, as arrays (:func:`figure_data`), written beside
+    the PNG as NPZ when the report saves its figures as files.
+    """
     name: str
     png: bytes
     caption: str
     width: int = 0
     height: int = 0
     legend: tuple = ()
+    data: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -91,8 +96,76 @@ def fmt_si(x, unit: str, digits: int = 4) -> str:
     return f"{x * f:.{digits}g} {u}"
 
 
+def _effective_label(ax, which: str) -> str:
+    """The axis label of ``ax``, or of an axes sharing that axis (shared x: the bottom one)."""
+    own = ax.get_xlabel() if which == "x" else ax.get_ylabel()
+    if own:
+        return own
+    shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+    for other in shared.get_siblings(ax):
+        lab = other.get_xlabel() if which == "x" else other.get_ylabel()
+        if lab:
+            return lab
+    return ""
+
+
+def figure_data(fig: Figure) -> dict:
+    """The data drawn in ``fig``, per axes, as arrays (the NPZ beside a figure's PNG).
+
+    For axes ``i``: ``ax{i}_line{j}_x`` / ``_y`` (lines and markers),
+    ``ax{i}_points{j}`` (scatter offsets, (n, 2)), ``ax{i}_mesh{j}_x`` / ``_y``
+    / ``_c`` (pcolormesh cell centres and values), ``ax{i}_bars_x`` / ``_y``
+    (bar centres and heights); ``axes`` is a JSON text listing every axes with
+    its title, labels (an unlabelled axis shared with a labelled one takes that
+    label), limits, whether it is a colour bar, and its series with their
+    labels and whether they are in data coordinates (reference lines such as
+    ``axvline`` are not, in y).
+    """
+    import json
+
+    from matplotlib.collections import QuadMesh
+    from matplotlib.patches import Rectangle
+
+    arrays, meta = {}, []
+    for i, ax in enumerate(fig.axes):
+        info = {"index": i, "title": ax.get_title() or ax.get_title("left"),
+                "xlabel": _effective_label(ax, "x"), "ylabel": _effective_label(ax, "y"),
+                "xlim": [float(v) for v in ax.get_xlim()], "ylim": [float(v) for v in ax.get_ylim()],
+                "colorbar": hasattr(ax, "_colorbar"), "series": []}
+        for j, line in enumerate(ax.get_lines()):
+            key = f"ax{i}_line{j}"
+            arrays[key + "_x"] = np.asarray(line.get_xdata(), dtype=float)
+            arrays[key + "_y"] = np.asarray(line.get_ydata(), dtype=float)
+            info["series"].append({"key": key, "kind": "line", "label": str(line.get_label()),
+                                   "data_coordinates": bool(line.get_transform() == ax.transData)})
+        for j, c in enumerate(ax.collections):
+            if isinstance(c, QuadMesh):
+                xy = np.asarray(c.get_coordinates(), dtype=float)
+                centre = 0.25 * (xy[:-1, :-1] + xy[1:, :-1] + xy[:-1, 1:] + xy[1:, 1:])
+                key = f"ax{i}_mesh{j}"
+                arrays[key + "_x"], arrays[key + "_y"] = centre[..., 0], centre[..., 1]
+                arrays[key + "_c"] = np.ma.filled(np.ma.asarray(c.get_array(), dtype=float),
+                                                  np.nan).reshape(centre.shape[:2])
+                info["series"].append({"key": key, "kind": "mesh", "data_coordinates": True})
+            else:
+                off = np.asarray(c.get_offsets(), dtype=float).reshape(-1, 2)
+                if off.size:
+                    key = f"ax{i}_points{j}"
+                    arrays[key] = off
+                    info["series"].append({"key": key, "kind": "points", "label": str(c.get_label()),
+                                           "data_coordinates": bool(c.get_offset_transform() == ax.transData)})
+        bars = [p for p in ax.patches if isinstance(p, Rectangle)]
+        if bars:
+            arrays[f"ax{i}_bars_x"] = np.array([p.get_x() + 0.5 * p.get_width() for p in bars])
+            arrays[f"ax{i}_bars_y"] = np.array([p.get_y() + p.get_height() for p in bars])
+            info["series"].append({"key": f"ax{i}_bars", "kind": "bars", "data_coordinates": True})
+        meta.append(info)
+    arrays["axes"] = np.array(json.dumps(meta))
+    return arrays
+
+
 def figure_png(fig: Figure, name: str, caption: str, dpi: int = PNG_DPI) -> Fig:
-    """Render a matplotlib figure to a :class:`Fig` (PNG bytes and pixel size)."""
+    """Render a matplotlib figure to a :class:`Fig` (PNG bytes, pixel size, data drawn)."""
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     buf = io.BytesIO()
@@ -100,7 +173,7 @@ def figure_png(fig: Figure, name: str, caption: str, dpi: int = PNG_DPI) -> Fig:
     data = buf.getvalue()
     width = int.from_bytes(data[16:20], "big")
     height = int.from_bytes(data[20:24], "big")
-    return Fig(name, data, caption, width, height)
+    return Fig(name, data, caption, width, height, data=figure_data(fig))
 
 
 def _figure(figsize):
@@ -231,34 +304,55 @@ def example_figure(sim, name: str, label: str) -> Fig:
                       f"f_m = {sim.mesh_frequency_hz:.6g} Hz, T = {sim.torque:.6g} N m.")
 
 
-def imbalance_figure(imb, sim, name: str, label: str) -> Fig:
-    """Bearing force orbits F_x-F_y of the central bodies (sun, ring, carrier)."""
+SYMMETRIC_NOISE = 1e-6
+"""Bearing force RMS / F_nom below which a response is symmetric (the verdict's threshold)."""
+
+
+def imbalance_figure(imb, sim, name: str, label: str) -> Fig | Para:
+    """Bearing force orbits F_x-F_y / F_nom of the central bodies with an imbalance above noise.
+
+    A body whose bearing force RMS is below :data:`SYMMETRIC_NOISE` F_nom is not
+    drawn (its orbit would be solver noise); when no body has one, the result
+    is a sentence "symmetric (imbalance at solver noise)" with the values.
+    """
     bodies = [b for b in ("sun", "ring", "carrier") if b in imb.bearings]
-    fig = _figure((4.2 * len(bodies), 4.4))
+    if not imb.nominal_mesh_force > 0:
+        return Para(f"{label}: no bearing force orbits (no nominal mesh force at torque "
+                    f"{sim.torque:.6g} N m to compare them with).")
+    noise = [b for b in bodies if imb.bearings[b].rms_relative < SYMMETRIC_NOISE]
+    drawn = [b for b in bodies if b not in noise]
+    at_noise = ", ".join(f"{b} {imb.bearings[b].rms_relative:.1g}" for b in noise)
+    where = f"f_m = {sim.mesh_frequency_hz:.6g} Hz, T = {sim.torque:.6g} N m"
+    if not drawn:
+        return Para(f"{label}: bearing forces at {where} are symmetric (imbalance at solver "
+                    f"noise: RMS {at_noise} F_nom, F_nom = {imb.nominal_mesh_force:.4g} N the "
+                    "nominal mesh force); no orbit is drawn.")
+    fig = _figure((4.2 * len(drawn), 4.4))
     s = sim.samples_per_period
-    for k, body in enumerate(bodies):
+    for k, body in enumerate(drawn):
         bf = imb.bearings[body]
-        ax = fig.add_subplot(1, len(bodies), k + 1)
-        fx, fy = bf.force[:, 0], bf.force[:, 1]
-        # axes at least +-1e-3 F_nom: a balanced response (round-off forces) shows as a dot
-        lim = 1.1 * max(float(np.max(np.abs(bf.force))) if bf.force.size else 0.0, 1e-3 * bf.nominal)
-        fac, unit = si_scale([lim], "N")
-        ax.plot(fx * fac, fy * fac, lw=0.7, color="C0")
-        ax.plot(fx[::s] * fac, fy[::s] * fac, "o", ms=2.5, color="C3")
+        ax = fig.add_subplot(1, len(drawn), k + 1)
+        fx, fy = bf.force[:, 0] / bf.nominal, bf.force[:, 1] / bf.nominal
+        lim = 1.1 * float(np.max(np.abs(np.concatenate([fx, fy]))))
+        ax.plot(fx, fy, lw=0.7, color="C0")
+        ax.plot(fx[::s], fy[::s], "o", ms=2.5, color="C3")
         ax.plot([0], [0], "+", color="k", ms=10)
-        ax.set_xlim(-lim * fac, lim * fac)
-        ax.set_ylim(-lim * fac, lim * fac)
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
         ax.set_aspect("equal")
-        ax.set_xlabel(f"F_x [{unit}]")
-        ax.set_ylabel(f"F_y [{unit}]")
+        ax.set_xlabel(r"$F_x\,/\,F_{nom}$")
+        ax.set_ylabel(r"$F_y\,/\,F_{nom}$")
         ax.set_title(f"{body} bearing: RMS {bf.rms_relative:.3g} F_nom", fontsize=10)
         _style(ax)
-    fig.suptitle(f"Bearing force orbits at f_m = {sim.mesh_frequency_hz:.6g} Hz "
-                 f"(cyclic-symmetry index {imb.symmetry_index:.3g})", fontsize=11)
+    fig.suptitle(f"Bearing force orbits at {where} (cyclic-symmetry index "
+                 f"{imb.symmetry_index:.3g})", fontsize=11)
     return figure_png(fig, name, f"{label}: bearing force orbits F_x–F_y of the central bodies "
-                      "(red: once per mesh period; + the bearing centre). A cyclically symmetric "
-                      "response is balanced; symmetry breaking shows as a dynamic imbalance. "
-                      f"F_nom = {imb.nominal_mesh_force:.4g} N (nominal mesh force).")
+                      "relative to the nominal mesh force F_nom = "
+                      f"{imb.nominal_mesh_force:.4g} N (red: once per mesh period; + the bearing "
+                      "centre). A cyclically symmetric response is balanced; symmetry breaking "
+                      "shows as a dynamic imbalance."
+                      + (f" Symmetric (imbalance at solver noise, RMS in F_nom): {at_noise}."
+                         if noise else ""))
 
 
 # --------------------------------------------------------------------------- result sections

@@ -53,11 +53,11 @@ def sweep_figure(sweep: SweepResult, natural_hz, name: str) -> Fig:
 
 
 def _hysteresis(s: SweepResult, k: int, special: list) -> list:
+    from .report_summary import band_words
+
     bands = s.hysteresis_bands()
     b0 = s.branches[0]
-    jump = lambda j: "—" if j is None else f"{j[0]:.6g} → {j[1]:.6g}"  # noqa: E731
-    rows = [[fmt(b["lo"], 6), fmt(b["hi"], 6), str(b["points"]), b["upper"],
-             jump(b["up_jump"]), jump(b["down_jump"])] for b in bands]
+    rows = [band_words(b, "Hz" if s.parameter == "mesh_frequency_hz" else "N m") for b in bands]
     for b in bands if s.parameter == "mesh_frequency_hz" else ():
         for kind, j in (("jump (up sweep)", b["up_jump"]), ("jump (down sweep)", b["down_jump"])):
             if j is not None:
@@ -66,8 +66,10 @@ def _hysteresis(s: SweepResult, k: int, special: list) -> list:
                                 "detail": f"between {j[0]:.6g} and {j[1]:.6g} Hz"})
     if not rows:
         return [Para("Up and down sweeps agree within 10 % everywhere.")]
-    return [Table(["from", "to", "points", "upper branch", "up sweep jumps", "down sweep jumps"],
-                  rows, "Hysteresis: where up and down RMS differ by more than 10 %")]
+    return [Table(["up sweep jumps at", "down sweep jumps at", "two responses coexist",
+                   "up and down differ at", "upper branch"], rows,
+                  "Hysteresis: where up and down RMS differ by more than 10 %, and where each "
+                  "sweep jumps")]
 
 
 def sweeps_section(sweeps, model, doc: dict, special: list) -> Section | None:
@@ -75,7 +77,8 @@ def sweeps_section(sweeps, model, doc: dict, special: list) -> Section | None:
     if not sweeps:
         return None
     sec = Section("Frequency and torque sweeps", "sweeps")
-    natural = None if model is None else [g.frequency_hz for g in model.modal.groups if g.frequency_hz > 0]
+    # every mode in the modal table's order (mode k labelled ωk, repeated ones ω2,3)
+    natural = None if model is None else [float(f) for f in model.modal.frequencies_hz]
     doc["sweeps"] = []
     for k, (s, src) in enumerate(sweeps, start=1):
         o, b0 = s.options, s.branches[0]

@@ -36,24 +36,41 @@ def _axes(ax, figsize=(8.0, 4.8)):
     return fig, fig.add_subplot()
 
 
+LABEL_GAP = 0.03
+"""Natural-frequency lines closer than this fraction of the swept range share one label."""
+
+
 def _mark_frequencies(ax, sweep, frequencies_hz) -> None:
-    """Dotted lines at natural frequencies; repeated ones (e.g. w2 = w3) share one label."""
+    """Dotted lines at natural frequencies, labelled by mode number.
+
+    ``frequencies_hz``: every mode's frequency in the order of the modal table
+    (counting multiplicity), so that mode k is labelled ωk and a repeated
+    frequency ω2,3; lines closer than :data:`LABEL_GAP` of the range share one
+    label, so labels never print over each other.
+    """
     if frequencies_hz is None or sweep.parameter != "mesh_frequency_hz":
         return
     lo, hi = float(np.min(sweep.values)), float(np.max(sweep.values))
     groups: list[list] = []
-    for k, f in enumerate(sorted(float(x) for x in frequencies_hz), start=1):
+    for k, f in enumerate((float(x) for x in frequencies_hz), start=1):
         if groups and abs(f - groups[-1][1]) <= 1e-6 * f + 0.5:
             groups[-1][0].append(k)
         else:
             groups.append([[k], f])
-    for ks, f in groups:
-        if lo <= f <= hi:
+    shown = [(ks, f) for ks, f in groups if lo <= f <= hi and f > 0]
+    clusters: list[list] = []
+    for ks, f in shown:
+        if clusters and f - clusters[-1][-1][1] <= LABEL_GAP * (hi - lo):
+            clusters[-1].append((ks, f))
+        else:
+            clusters.append([(ks, f)])
+    for cluster in clusters:
+        for _, f in cluster:
             ax.axvline(f, color="0.45", lw=0.8, ls=":")
-            name = ",".join(str(k) for k in ks)
-            ax.annotate(f"ω{name} = {f:.0f} Hz", (f, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(2, -3), textcoords="offset points", rotation=90,
-                        va="top", ha="left", fontsize=8, color="0.3")
+        text = ", ".join(f"ω{','.join(map(str, ks))} = {f:.0f}" for ks, f in cluster) + " Hz"
+        ax.annotate(text, (cluster[0][1], 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(2, -3), textcoords="offset points", rotation=90,
+                    va="top", ha="left", fontsize=8, color="0.3")
 
 
 def _refuse_all_failed(sweeps, what: str) -> None:
