@@ -122,10 +122,8 @@ def plot_mode_shapes(modal_result, case: Case, count: int = 6, path=None) -> Fig
         kind = _group_kind(modal_result, k)
         title = f"Mode {k + 1}   Freq. = {freqs[k]:.0f} Hz" + (f"   ({kind})" if kind else "")
         ax.set_title(title, fontsize=10)
-        if k % ncols == 0:
-            ax.set_ylabel("amplitude", fontsize=8)
-        if k >= count - ncols:
-            ax.set_xlabel("DOF (paper Table 7)", fontsize=8)
+        ax.set_ylabel("amplitude", fontsize=8)
+        ax.set_xlabel("DOF (paper Table 7)", fontsize=8)
     handles = [Patch(facecolor=c, edgecolor="black", linewidth=0.4, label=AXIS_LABELS[a])
                for a, c in AXIS_COLOURS.items()]
     if locked:

@@ -581,4 +581,7 @@ def write_figures(figures, folder) -> list[Path]:
                             gearbif_version=np.array(__version__))
         atomic_write(folder / f"{stem}.npz", buf.getvalue())
         written += [folder / f"{stem}.png", folder / f"{stem}.npz"]
+    for old in folder.iterdir():    # figures of an earlier report there would mislead
+        if re.fullmatch(r"\d{2,}_.*\.(png|npz)", old.name) and old not in written:
+            old.unlink()
     return written

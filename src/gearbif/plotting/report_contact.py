@@ -105,7 +105,8 @@ def branch_contact_figure(branches, model, name: str) -> tuple[Fig | Para, list]
                 and np.asarray(b.states).shape[1] == 2 * model.n]
     if not branches:
         return Para("Contact signature of the branches left out: their files keep no orbit "
-                    "states (a gearbif continue --out file) to integrate the orbits from.",
+                    "states to integrate the orbits from (gearbif continue --out files and branch "
+                    "files of older gearbif versions do not store them).",
                     note=True), data
     for k, b in enumerate(branches, start=1):
         fr = branch_contact(b, model)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import itertools
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -182,6 +183,24 @@ def _figure(figsize):
     return fig
 
 
+def mesh_names(meshes) -> str:
+    """Mesh names grouped by kind: "sun-planet1–3", "ring-planet1, ring-planet3"."""
+    kinds = {}
+    for mesh in meshes:
+        m = re.fullmatch(r"(.*?)(\d+)", mesh)
+        kinds.setdefault(m.group(1) if m else mesh, []).append(int(m.group(2)) if m else None)
+    parts = []
+    for base, nums in sorted(kinds.items()):
+        nums = sorted(n for n in nums if n is not None)
+        if not nums:
+            parts.append(base)
+        elif len(nums) > 2 and nums == list(range(nums[0], nums[-1] + 1)):
+            parts.append(f"{base}{nums[0]}–{nums[-1]}")
+        else:
+            parts += [f"{base}{n}" for n in nums]
+    return ", ".join(parts)
+
+
 # --------------------------------------------------------------------------- case and modes
 def case_tables(case) -> list:
     """Tables of the case parameters (bodies, meshes, general)."""
@@ -247,6 +266,34 @@ def _runs(flags):
     return out
 
 
+SPECIAL_SHORT = {"fold": "fold", "period_doubling": "PD", "neimark_sacker": "NS",
+                 "branch_point": "BP", "grazing": "grazing"}
+
+
+def _label_special_points(ax, points, param) -> None:
+    """Text labels of special points, stacked so that neighbours do not print over each other.
+
+    Points are sorted along x; a label whose point is within 6 % of the x-range
+    of the previous one's is moved one line further down (up to four levels).
+    """
+    if not points:
+        return
+    points = sorted(points, key=lambda t: t[0])
+    span = max(np.ptp([p[0] for p in points]), 1e-12)
+    lo, hi = ax.get_xlim()
+    span = max(span, hi - lo)
+    level, last = 0, None
+    for px, py, sp, meshes in points:
+        level = (level + 1) % 4 if last is not None and px - last < 0.06 * span else 0
+        last = px
+        where = f"{px:.6g} Hz" if param == "mesh_frequency" else f"{px:.6g} N m"
+        named = mesh_names([m for m in meshes if m])
+        text = SPECIAL_SHORT.get(sp.kind, sp.kind) + (f" {named}" if named else "") + f" {where}"
+        ax.annotate(text, (px, py), xytext=(8, -10 - 11 * level), textcoords="offset points",
+                    fontsize=7.5, color="0.15", ha="left", va="top",
+                    arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
+
+
 def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
     """Continuation branches (RMS of sun.u; stable solid, unstable dashed) with special points."""
     fig = _figure((10.0, 5.6))
@@ -266,15 +313,16 @@ def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
             ax.plot(x[o], br.rms[o] * fy, ls=":" if br.direction == "down" else "-", lw=0.9,
                     color="0.65", marker="." if br.direction == "up" else "o", ms=3, mfc="none",
                     label=f"sweep {br.direction}")
-    seen = set()
+    seen, labels = set(), {}
     for k, b in enumerate(branches):
         x, r, st = np.asarray(b.parameter_values, float), np.asarray(b.rms, float), np.asarray(b.stable)
         colour = f"C{k % 10}"
         for i, j, stable in _runs(st):
             lab = f"period-{b.period_k} branch {k + 1}, {'stable' if stable else 'unstable'}"
             jj = min(j + 1, len(x))
-            ax.plot(x[i:jj], r[i:jj] * fy, ls="-" if stable else "--", lw=2.0 if stable else 1.3,
-                    color=colour, label=lab if lab not in seen else None)
+            ax.plot(x[i:jj], r[i:jj] * fy, ls="-" if stable else (0, (4, 2)), lw=2.0,
+                    color=colour, alpha=1.0 if stable else 0.9,
+                    label=lab if lab not in seen else None, zorder=3 if stable else 4)
             seen.add(lab)
         for sp in b.special_points:
             mk, c = SPECIAL_MARKERS.get(sp.kind, ("*", "k"))
@@ -283,6 +331,14 @@ def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
             ax.plot([px], [sp.rms * fy], mk, color=c, mfc="none" if sp.kind == "grazing" else c,
                     ms=7, mew=1.2, label=lab if lab not in seen else None, zorder=5)
             seen.add(lab)
+            # one label per place (the planets graze together, by symmetry)
+            labels.setdefault((sp.kind, round(px, 2)), (px, sp.rms * fy, sp, []))[3].append(sp.mesh)
+    _label_special_points(ax, list(labels.values()), param)
+    xs = np.concatenate([np.asarray(b.parameter_values, float) for b in branches])
+    xs = xs[np.isfinite(xs)]
+    if xs.size:     # the branch fills the axes; the sweeps beyond it are context only
+        pad = 0.12 * max(np.ptp(xs), 1e-3 * max(abs(xs.max()), 1.0))
+        ax.set_xlim(xs.min() - pad, xs.max() + pad)
     ax.set_xlabel("mesh frequency f_m [Hz]" if param == "mesh_frequency" else "sun torque T [N m]")
     ax.set_ylabel(f"RMS of {coordinate_label('sun.u')} [{uy}]")
     ax.set_title(title)
@@ -372,7 +428,13 @@ def branches_section(branches, sweeps, doc: dict, special: list) -> Section | No
             detail = [sp.side.replace("_", " ")] if sp.side else []
             if sp.multiplier is not None:
                 mu = complex(sp.multiplier)
-                detail.append(f"|μ| = {abs(mu):.4f}, arg μ = {math.degrees(math.atan2(mu.imag, mu.real)):.1f}°")
+                detail.append(f"μ = {mu.real:.4f} {'+-'[mu.imag < 0]} {abs(mu.imag):.4f}i "
+                              f"(|μ| = {abs(mu):.4f}, arg μ = "
+                              f"{math.degrees(math.atan2(mu.imag, mu.real)):.1f}°)")
+            if sp.unstable_before is not None and sp.unstable_after is not None:
+                # a crossing changes the number of multipliers outside the unit circle
+                detail.append(f"multipliers outside the unit circle {sp.unstable_before} → "
+                              f"{sp.unstable_after}")
             detail.append(f"RMS {fmt_si(sp.rms, 'm')}")
             special.append({"source": f"branch {k}", "kind": sp.kind, "torque": sp.torque,
                             "mesh_frequency_hz": sp.mesh_frequency_hz, "mesh": sp.mesh,

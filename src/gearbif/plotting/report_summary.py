@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from .report_regimes import regime_colour, sort_key, verdict_regime_key
-from .report_sections import Para, Section, Table, fmt
+from .report_sections import Para, Section, Table, fmt, mesh_names
 
 SYMMETRIC_NOISE = 1e-6
 """Imbalance / F_nom below which a response is symmetric (the verdict's threshold)."""
@@ -56,26 +56,6 @@ def _interval_text(runs, to_rpm=None) -> tuple[str, str]:
     hz = ", ".join(one(a, b, lambda x: x, ".6g") for a, b in runs)
     rpm = "—" if to_rpm is None else ", ".join(one(a, b, to_rpm, ".0f") for a, b in runs)
     return hz, rpm
-
-
-def mesh_names(meshes) -> str:
-    """Mesh names grouped by kind: "sun-planet1–3", "ring-planet1, ring-planet3"."""
-    import re
-
-    kinds = {}
-    for mesh in meshes:
-        m = re.fullmatch(r"(.*?)(\d+)", mesh)
-        kinds.setdefault(m.group(1) if m else mesh, []).append(int(m.group(2)) if m else None)
-    parts = []
-    for base, nums in sorted(kinds.items()):
-        nums = sorted(n for n in nums if n is not None)
-        if not nums:
-            parts.append(base)
-        elif len(nums) > 2 and nums == list(range(nums[0], nums[-1] + 1)):
-            parts.append(f"{base}{nums[0]}–{nums[-1]}")
-        else:
-            parts += [f"{base}{n}" for n in nums]
-    return ", ".join(parts)
 
 
 def mesh_groups(fractions: dict) -> str:
@@ -129,7 +109,8 @@ def evidence_words(points) -> str:
         mu = [m for m in mu if m is not None]
         if mu:
             parts.append(f"stable orbit, max |μ| = {_range(mu, '', 4)}")
-    imb = [(v.get("measures") or {}).get("imbalance_relative") for v in vs]
+    imb = [(v.get("measures") or {}).get("imbalance_relative") for v in vs
+           if v.get("symmetry") not in (None, "not applicable")]   # no sun translation: no imbalance
     imb = [x for x in imb if x is not None]
     if imb:
         fnom = [(v.get("measures") or {}).get("nominal_mesh_force") for v in vs]

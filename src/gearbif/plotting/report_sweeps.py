@@ -37,6 +37,7 @@ def sweep_figure(sweep: SweepResult, natural_hz, name: str) -> Fig:
             ax.scatter(b.parameter_values(sweep.parameter), np.full(len(ks), row), marker="s", s=36,
                        c=[regime_colour(k) for k in ks], edgecolors="0.3", linewidths=0.4)
         ax.set_yticks(range(len(sweep.branches)), [b.direction for b in sweep.branches])
+        ax.set_ylabel("sweep")
         ax.set_ylim(-0.6, len(sweep.branches) - 0.4)
         ax.set_xlabel(parameter_label(sweep))
         ax.set_title("regime verdict of each point (each continuing from the previous one)",

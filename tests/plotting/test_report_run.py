@@ -1,0 +1,139 @@
+"""The report of a quick ``gearbif run``: the answer first, every figure a labelled file with data.
+
+One small run (the 4-DOF rotational case, small budgets) is built once for the
+module. The browser check needs ``/usr/bin/chromium`` (Debian package
+``chromium``); without it the test fails, it does not skip.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gearbif.io import load_result
+from gearbif.sweeps.verdicts import verdict_label
+
+from test_report import _chromium, _tags  # noqa: E402  (same folder: the browser helpers)
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    from gearbif.pipeline import RunOptions, run_analysis
+
+    opts = RunOptions(band=(1400.0, 2600.0), points=7, transient_periods=40, max_periods=400,
+                      record_periods=20, map_points=3, map_torque_factors=(0.5, 1.0),
+                      map_transient_periods=30, map_max_periods=300, map_record_periods=10,
+                      continuation_steps=6, max_examples=3)
+    out = tmp_path_factory.mktemp("quick") / "run"
+    res = run_analysis("masoumi2015-rotational", out, workers=1, options=opts, progress=False)
+    return res, out
+
+
+def _labels_found(out: Path) -> set:
+    """The verdict labels of every sweep and map point, read from the saved results."""
+    from gearbif.maps import read_map
+
+    points = load_result(out / "sweep.npz").points() + read_map(out / "map").points
+    return {verdict_label(p["verdict"]) for p in points if p["status"] == "ok"}
+
+
+PROBE = """<script>
+window.addEventListener("load", function () {
+  var first = document.body.querySelector("section, table, figure, img, nav");
+  var sec = document.querySelector("section");
+  var table = document.querySelector("table");
+  var rect = table.getBoundingClientRect();
+  document.body.setAttribute("data-first", first.tagName + "#" + (first.id || ""));
+  document.body.setAttribute("data-first-table-section", table.closest("section").id);
+  document.body.setAttribute("data-table-top", String(rect.top));
+  document.body.setAttribute("data-window", String(window.innerHeight));
+  var cells = [];
+  var rows = table.querySelectorAll("tr");
+  for (var i = 1; i < rows.length; i++) { cells.push(rows[i].cells[0].textContent.trim()); }
+  document.body.setAttribute("data-regimes", JSON.stringify(cells));
+  document.body.setAttribute("data-done", "1");
+});
+</script>"""
+
+
+def test_summary_table_is_the_first_thing_and_lists_the_regimes(run, tmp_path):
+    res, out = run
+    text = Path(res.report).read_text(encoding="utf-8")
+    probe = tmp_path / "probe.html"       # a copy with a probe script; the report has none
+    probe.write_text(text.replace("</body>", PROBE + "</body>"), encoding="utf-8")
+    done = _chromium(f"--user-data-dir={tmp_path / 'ud'}", "--window-size=1200,900",
+                     "--virtual-time-budget=10000", "--dump-dom", probe.as_uri())
+    assert done.returncode == 0, done.stderr[-2000:]
+    body = dict(next(a for t, a in _tags(done.stdout) if t == "body"))
+    assert body.get("data-done") == "1", "the page did not finish loading"
+    # the first block after the title is the summary section, its table the first table
+    assert body["data-first"] == "SECTION#summary"
+    assert body["data-first-table-section"] == "summary"
+    assert 0 <= float(body["data-table-top"]) < float(body["data-window"])  # on the first screen
+    found = _labels_found(out)
+    assert found
+    assert set(json.loads(body["data-regimes"])) == found
+
+
+def _axes(npz) -> list:
+    return json.loads(str(npz["axes"]))
+
+
+def _inside(npz, ax) -> list:
+    """Per data series of ``ax``: the (x, y) points inside the axes' limits."""
+    (x0, x1), (y0, y1) = sorted(ax["xlim"]), sorted(ax["ylim"])
+    out = []
+    for s in ax["series"]:
+        if not s["data_coordinates"]:
+            continue
+        k = s["key"]
+        if s["kind"] in ("line", "mesh", "bars"):
+            x, y = np.ravel(npz[k + "_x"]), np.ravel(npz[k + "_y"])
+        else:
+            x, y = npz[k][:, 0], npz[k][:, 1]
+        ok = np.isfinite(x) & np.isfinite(y) & (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        out.append((x[ok], y[ok]))
+    return out
+
+
+def test_every_figure_is_a_file_with_labelled_axes_and_data(run):
+    res, out = run
+    doc = json.loads((out / "run.json").read_text())
+    figures = doc["files"]["figures"]
+    pngs = [f for f in figures if f.endswith(".png")]
+    imgs = [a for t, a in _tags(Path(res.report).read_text(encoding="utf-8")) if t == "img"]
+    assert len(pngs) == len(figures) // 2 == len(imgs) >= 5     # every figure of the report
+    for png in pngs:
+        assert (out / png).read_bytes()[:8] == PNG_MAGIC
+        npz = np.load(out / png.replace(".png", ".npz"))
+        assert str(npz["caption"])
+        axes = [a for a in _axes(npz) if not a["colorbar"]]
+        assert axes, png
+        for ax in axes:
+            where = f"{png} axes {ax['index']} ({ax['title']!r})"
+            assert ax["xlabel"].strip() and ax["ylabel"].strip(), where
+            series = _inside(npz, ax)
+            xs = np.concatenate([x for x, _ in series] + [np.empty(0)])
+            ys = np.concatenate([y for _, y in series] + [np.empty(0)])
+            assert xs.size >= 2, f"{where}: no data within the axes"
+            # more than noise: the drawn data spread over the axes in both directions
+            (x0, x1), (y0, y1) = sorted(ax["xlim"]), sorted(ax["ylim"])
+            assert np.ptp(xs) > 0.05 * (x1 - x0), f"{where}: data span {np.ptp(xs):.3g} in x"
+            assert np.ptp(ys) > 0.05 * (y1 - y0), f"{where}: data span {np.ptp(ys):.3g} in y"
+
+
+def test_provenance_lists_the_saved_files(run):
+    res, out = run
+    doc = json.loads((out / "report.json").read_text())
+    read = {f["file"] for f in doc["files_read"]}
+    listed = json.loads((out / "run.json").read_text())["files"]
+    expected = {"run.json", listed["sweep"], listed["map"], listed["branch"]}
+    expected |= {e["file"] for e in listed["examples"]}
+    assert expected == read
+    assert not any(re.match(r"\(in memory", f) for f in read)
