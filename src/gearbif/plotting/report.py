@@ -20,11 +20,16 @@ Accepted inputs (dispatched on type)
 - ``.npz`` result files (:func:`gearbif.io.load_result`);
 - a ``gearbif run`` output directory (its ``run.json`` lists the rest).
 
-Sections: case parameters (with the TOML), modes (+ mode shapes), sweeps,
+Sections: first the answer (:mod:`gearbif.plotting.report_summary`: the
+regimes found with where and why, the special points, the hysteresis jumps),
+then sweeps, contact behaviour (:mod:`gearbif.plotting.report_contact`),
 regime map, continuation branches, special points, one example per distinct
 verdict (time history, spectrum, phase portrait, Poincaré section, bearing
-force orbit when :mod:`gearbif.analysis.imbalance` is available), run
-provenance. A piece that is missing or fails is left out with a note.
+force orbit when :mod:`gearbif.analysis.imbalance` is available), case
+parameters (with the TOML), modes (+ mode shapes), and the provenance: every
+file the report was read from. A piece that is missing or fails is left out
+with a note. With ``figure_dir`` every figure is also written as PNG with the
+data it draws as NPZ (``gearbif run``: ``figures/`` in the run folder).
 
 Every regime shown is a verdict stored by the pipeline
 (:func:`gearbif.analysis.verdict.classify_operating_point`) with the result:

@@ -294,6 +294,23 @@ def _label_special_points(ax, points, param) -> None:
                     arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
 
 
+def _fit_y_to_visible(ax, pad: float = 0.1) -> None:
+    """y limits from the data-coordinate lines inside the current x limits (10 % margins)."""
+    x0, x1 = sorted(ax.get_xlim())
+    ys = []
+    for line in ax.get_lines():
+        if line.get_transform() != ax.transData:
+            continue
+        x = np.asarray(line.get_xdata(), float)
+        y = np.asarray(line.get_ydata(), float)
+        ys.append(y[(x >= x0) & (x <= x1) & np.isfinite(y)])
+    y = np.concatenate(ys) if ys else np.empty(0)
+    if y.size:
+        lo, hi = float(y.min()), float(y.max())
+        d = max(hi - lo, 1e-3 * max(abs(hi), 1e-30))
+        ax.set_ylim(max(lo - pad * d, 0.0) if lo >= 0 else lo - pad * d, hi + pad * d)
+
+
 def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
     """Continuation branches (RMS of sun.u; stable solid, unstable dashed) with special points."""
     fig = _figure((10.0, 5.6))
@@ -339,11 +356,11 @@ def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
     if xs.size:     # the branch fills the axes; the sweeps beyond it are context only
         pad = 0.12 * max(np.ptp(xs), 1e-3 * max(abs(xs.max()), 1.0))
         ax.set_xlim(xs.min() - pad, xs.max() + pad)
+        _fit_y_to_visible(ax)
     ax.set_xlabel("mesh frequency f_m [Hz]" if param == "mesh_frequency" else "sun torque T [N m]")
     ax.set_ylabel(f"RMS of {coordinate_label('sun.u')} [{uy}]")
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
-    ax.set_ylim(bottom=0)
     _style(ax)
     return figure_png(fig, name, "Continuation of periodic orbits (pseudo-arclength, shooting "
                       "with Floquet multipliers): stable solid, unstable dashed; special points "

@@ -71,6 +71,23 @@ def _axes(ax, figsize=(6.4, 4.0)):
     return fig, fig.add_subplot()
 
 
+def set_wrapped_title(ax, text: str, **kw) -> None:
+    """``ax.set_title`` with the text broken into lines that fit the axes' width.
+
+    Width in characters from the axes' share of the figure width at about
+    0.55 em per character of the title font; the title is never cut off at
+    the figure's edge.
+    """
+    import textwrap
+
+    from matplotlib.font_manager import FontProperties
+
+    size = FontProperties(size=kw.get("fontsize", FONT["axes.titlesize"])).get_size_in_points()
+    width_in = ax.figure.get_figwidth() * ax.get_position().width
+    chars = max(int(width_in * 72.0 / (0.55 * size)), 20)
+    ax.set_title("\n".join(textwrap.wrap(text, chars)) or text, **kw)
+
+
 def _style(ax) -> None:
     ax.grid(True, alpha=0.3, linewidth=0.6)
     ax.tick_params(labelsize=FONT["font.size"] - 1)
@@ -106,10 +123,47 @@ def plot_time_history(result, coordinate: str = "sun.u", periods: int | None = N
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel("time from start of shown record [ms]")
     ax.set_ylabel(axis_label(coordinate, ux))
-    ax.set_title(_title(result, f"Time history, last {n} mesh periods") + _partial_note(result))
+    set_wrapped_title(ax, _title(result, f"Time history, last {n} mesh periods") + _partial_note(result))
     ax.legend(loc="best")
     _style(ax)
     return fig
+
+
+POINTS_PER_HARMONIC = 24
+"""Drawn points per cycle of the highest significant harmonic in a phase portrait."""
+
+
+def highest_harmonic(x: np.ndarray, samples_per_period: int, rel: float = 1e-3) -> float:
+    """Highest frequency [cycles per mesh period] whose amplitude exceeds ``rel`` of the largest."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 4:
+        return 0.0
+    a = np.abs(np.fft.rfft(x - x.mean()))
+    f = np.fft.rfftfreq(x.size, d=1.0 / samples_per_period)
+    big = a[1:].max() if a.size > 1 else 0.0
+    if big == 0.0:
+        return 0.0
+    return float(f[1:][a[1:] > rel * big].max())
+
+
+def dense_trajectory(x, v, samples_per_period: int, max_factor: int = 16):
+    """(x, v) resampled by cubic splines in time so that the highest significant harmonic
+    (:func:`highest_harmonic`) gets :data:`POINTS_PER_HARMONIC` points per cycle.
+
+    The samples themselves are kept (the spline passes through them); a
+    response whose harmonics the record resolves already densely enough is
+    returned unchanged.
+    """
+    x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+    h = max(highest_harmonic(x, samples_per_period), highest_harmonic(v, samples_per_period))
+    factor = int(min(max(math.ceil(POINTS_PER_HARMONIC * h / samples_per_period), 1), max_factor))
+    if factor == 1 or x.size < 4:
+        return x, v
+    from scipy.interpolate import CubicSpline
+
+    t = np.arange(x.size, dtype=float)
+    td = np.linspace(0.0, x.size - 1.0, (x.size - 1) * factor + 1)
+    return CubicSpline(t, x)(td), CubicSpline(t, v)(td)
 
 
 def plot_phase_portrait(result, coordinate: str = "sun.u", ax=None, computed_only: bool = False):
@@ -121,12 +175,13 @@ def plot_phase_portrait(result, coordinate: str = "sun.u", ax=None, computed_onl
     fig, ax = _axes(ax)
     fx, ux = si_scale(x, coordinate_unit(coordinate))
     fv, uv = si_scale(v, coordinate_unit(rate))
-    ax.plot(x * fx, v * fv, lw=0.7, color="C0", alpha=0.8)
+    xd, vd = dense_trajectory(x, v, result.samples_per_period)
+    ax.plot(xd * fx, vd * fv, lw=0.7, color="C0", alpha=0.8)
     s = result.samples_per_period
     ax.plot(x[::s] * fx, v[::s] * fv, "o", ms=4, color="C3", label="Poincaré (stroboscopic)")
     ax.set_xlabel(axis_label(coordinate, ux))
     ax.set_ylabel(axis_label(rate, uv))
-    ax.set_title(_title(result, "Phase portrait") + _partial_note(result))
+    set_wrapped_title(ax, _title(result, "Phase portrait") + _partial_note(result))
     ax.ticklabel_format(useOffset=False)
     ax.legend(loc="best")
     _style(ax)
@@ -168,7 +223,7 @@ def plot_spectrum(result, coordinate: str = "sun.u", max_order: float = 6.0, ax=
     top.set_xlabel("mesh order (multiples of f_m)")
     for k in range(1, math.floor(max_order) + 1):
         ax.axvline(k * fm, color="0.6", lw=0.6, ls=":")
-    ax.set_title(_title(result, "Amplitude spectrum") + _partial_note(result), pad=4)
+    set_wrapped_title(ax, _title(result, "Amplitude spectrum") + _partial_note(result), pad=4)
     _style(ax)
     return fig
 
@@ -195,8 +250,8 @@ def plot_poincare(result, coordinate: str = "sun.u", every: int = 1, ax=None,
     ax.ticklabel_format(useOffset=False)
     ax.set_xlabel(axis_label(coordinate, ux))
     ax.set_ylabel(axis_label(rate, uv))
-    ax.set_title(_title(result, f"Poincaré map (every {every} mesh period{'s' if every > 1 else ''})")
-                 + _partial_note(result))
+    set_wrapped_title(ax, _title(result, f"Poincaré map (every {every} mesh period"
+                                        f"{'s' if every > 1 else ''})") + _partial_note(result))
     ax.legend(loc="upper right")
     _style(ax)
     return fig
@@ -220,7 +275,7 @@ def plot_simulation_overview(result, path=None, coordinate: str = "sun.u",
             a.set_axis_off()
     plot_spectrum(result, coordinate, ax=axs[1, 0], computed_only=computed_only)
     for a in axs.flat:  # the suptitle carries case and frequency
-        a.set_title(a.get_title().split(":")[0])
+        a.set_title(a.get_title().replace("\n", " ").split(":")[0])
     fig.suptitle(f"{result.case_name}: f_m = {result.mesh_frequency_hz:.6g} Hz, "
                  f"T = {result.torque:.6g} N m, RMS {coordinate_label(coordinate)} = "
                  f"{_fmt(rms, coordinate_unit(coordinate))}{_partial_note(result)}, "
