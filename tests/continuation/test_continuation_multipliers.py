@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from gearbif.continuation import (ContinuationOptions, ContinuationProblem, continuation,
                                   critical_multiplier, multiplier_counts)
@@ -128,3 +129,25 @@ def test_complex_monitor_and_special_point_data_survive_json():
     np.testing.assert_array_equal(sp_back.data["monitor"]["multipliers"],
                                   sp.data["monitor"]["multipliers"])
     assert sp_back.bracket == sp.bracket and sp_back.kind == "neimark_sacker"
+
+
+def test_two_pairs_crossing_within_one_step_are_two_neimark_sacker_points():
+    """Two complex pairs leave the unit circle at p = 2.00 and p = 2.01, closer than one step
+    (ds_max = 0.15): both crossings are located, each with its own multiplier, and the counts
+    of unstable multipliers go 0 -> 2 -> 4 (a located point of one pair is not mistaken for
+    the other; the second is no longer hidden behind the first)."""
+    a, b = 1.0, 2.2                               # arguments of the two pairs
+
+    def monitor(u, p):
+        r1, r2 = 0.5 + 0.25 * p, 1.0 + 0.25 * (p - 2.01)
+        return {"multipliers": np.array([r1 * np.exp(1j * a), r1 * np.exp(-1j * a),
+                                         r2 * np.exp(1j * b), r2 * np.exp(-1j * b), 0.3])}
+
+    br = continuation(monotone(monitor, 0.0, 3.0), np.array([0.0]), 0.0, OPTS)
+    ns = [sp for sp in br.special_points if sp.kind == "neimark_sacker"]
+    assert [round(sp.p, 6) for sp in ns] == [2.0, 2.01]
+    assert [abs(np.angle(sp.data["multiplier"])) for sp in ns] == pytest.approx([a, b], abs=1e-9)
+    assert [(sp.data["unstable_left"], sp.data["unstable_right"]) for sp in ns] == [(0, 2), (2, 4)]
+    assert all(abs(abs(sp.data["multiplier"]) - 1.0) < 1e-9 for sp in ns)
+    # the two crossings fall in one step of the branch (else this tests nothing new)
+    assert ns[0].index == ns[1].index

@@ -398,9 +398,20 @@ class _Run:
                     events.append((name, i))
         found = []
         for kind, i in events:
-            sp = self._locate(left, right, index, kind, i)
-            if sp is not None:
-                found.append(sp)
+            start = left
+            for _ in range(np.size(right.monitor.get("multipliers", ())) + 1):  # one per multiplier
+                sp, end = self._locate(start, right, index, kind, i)
+                if sp is not None:
+                    if start is not left:   # chord coordinate from the step's left end
+                        sp.data["s"] += weighted_norm(start.x - left.x, self.w)
+                    found.append(sp)
+                # several multipliers of one class may cross within one step (e.g. two nearly
+                # equal pairs): locate the next one between the first probe past this crossing
+                # and the right end, while their counts still differ
+                if kind not in MULTIPLIER_KINDS or i >= 0 or end is right or end.counts is None \
+                        or end.counts[kind] == right.counts[kind]:
+                    break
+                start = end
         found.sort(key=lambda sp: sp.data.get("s", 0.0))
         self.specials.extend(found)
 
@@ -420,6 +431,7 @@ class _Run:
         return (point.tests[i] > 0) != (left.tests[i] > 0)
 
     def _locate(self, left: _Point, right: _Point, index: int, kind: str, i: int):
+        """(the special point or None, the bracket's end past the event)."""
         opt, prob = self.opt, self.problem
         chord = right.x - left.x
         s_right = weighted_norm(chord, self.w)
@@ -461,7 +473,7 @@ class _Run:
         data: dict = {"s": float(best.s), "locate_iterations": int(iterations)}
         if kind in MULTIPLIER_KINDS and i < 0:
             if a.payload.counts["unstable"] == b.payload.counts["unstable"]:
-                return None  # multipliers collided on the real axis outside the circle
+                return None, b.payload  # multipliers collided on the real axis outside the circle
             j, mu, _ = critical_multiplier(point.monitor["multipliers"], kind,
                                            opt.multiplier_real_tol)
             data.update(multiplier=mu, multiplier_index=j,
@@ -473,7 +485,7 @@ class _Run:
             data["monitor"] = dict(point.monitor)
         return SpecialPoint(kind=kind, index=index, p=float(point.p), u=np.array(point.u),
                             bracket=(float(a.p), float(b.p)), value=float(best.value),
-                            located=bool(located), data=data)
+                            located=bool(located), data=data), b.payload
 
     # ------------------------------------------------------------ result
     def _build(self, status: str, reason: str, stop: dict) -> Branch:

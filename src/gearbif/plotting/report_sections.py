@@ -450,8 +450,10 @@ def branches_section(branches, sweeps, doc: dict, special: list) -> Section | No
                               f"{math.degrees(math.atan2(mu.imag, mu.real)):.1f}°)")
             if sp.unstable_before is not None and sp.unstable_after is not None:
                 # a crossing changes the number of multipliers outside the unit circle
-                detail.append(f"multipliers outside the unit circle {sp.unstable_before} → "
-                              f"{sp.unstable_after}")
+                before, after = sp.unstable_before, sp.unstable_after
+                change = ("loss of stability" if before == 0 else "stability regained"
+                          if after == 0 else "the orbit stays unstable")
+                detail.append(f"multipliers outside the unit circle {before} → {after} ({change})")
             detail.append(f"RMS {fmt_si(sp.rms, 'm')}")
             special.append({"source": f"branch {k}", "kind": sp.kind, "torque": sp.torque,
                             "mesh_frequency_hz": sp.mesh_frequency_hz, "mesh": sp.mesh,
