@@ -516,7 +516,9 @@ def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> 
          "band_hz": [lo, hi], "sweep_points": len(sweep.values), "sweep_status": sweep.status,
          "primary_resonance_hz": peak,
          "max_rms": max((float(np.nanmax(b.rms)) for b in sweep.branches), default=None),
-         "hysteresis_bands": [[b["lo"], b["hi"]] for b in sweep.hysteresis_bands()],
+         # each band with where the sweeps jump: (last grid value before, first after) [Hz]
+         "hysteresis": [{"differ_hz": [b["lo"], b["hi"]], "up_jump_hz": b["up_jump"],
+                         "down_jump_hz": b["down_jump"]} for b in sweep.hysteresis_bands()],
          "sweep_verdicts": verdict_digest(sweep.points())}
     if map_result is not None:
         s["map"] = {"status": map_result.status, "points": len(map_result.points),
@@ -542,6 +544,13 @@ def _jsonable(value):
     return jsonable(value)
 
 
+def _jump_text(h: dict) -> str:
+    """"up sweep jumps near 8250 Hz, down sweep near 7750 Hz" of a run summary's band."""
+    def at(j):
+        return "beyond the sweep" if j is None else f"near {0.5 * (j[0] + j[1]):g} Hz"
+    return f"up sweep jumps {at(h['up_jump_hz'])}, down sweep {at(h['down_jump_hz'])}"
+
+
 def format_summary(result: RunResult) -> str:
     """The short text summary ``gearbif run`` prints."""
     s, t = result.summary, result.timings
@@ -552,8 +561,7 @@ def format_summary(result: RunResult) -> str:
     if s.get("max_rms") is not None:
         lines.append(f"  sweep {s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['sweep_points']} points "
                      f"up/down: max RMS sun.u {s['max_rms'] * 1e6:.3g} µm near {s['primary_resonance_hz']:g} Hz"
-                     + (("; hysteresis " + ", ".join(f"{a:g}-{b:g}" for a, b in s["hysteresis_bands"])
-                         + " Hz") if s["hysteresis_bands"] else ""))
+                     + "".join(f"; hysteresis: {_jump_text(h)}" for h in s["hysteresis"]))
     for name, d in (("sweep verdicts", s.get("sweep_verdicts")), ("map", s.get("map"))):
         if d is None:
             continue
