@@ -118,6 +118,7 @@ def test_every_figure_is_a_file_with_labelled_axes_and_data(run):
         for ax in axes:
             where = f"{png} axes {ax['index']} ({ax['title']!r})"
             assert ax["xlabel"].strip() and ax["ylabel"].strip(), where
+            assert not ax["cut_off"], f"{where}: {ax['cut_off']} cut off at the figure's edge"
             series = _inside(npz, ax)
             xs = np.concatenate([x for x, _ in series] + [np.empty(0)])
             ys = np.concatenate([y for _, y in series] + [np.empty(0)])

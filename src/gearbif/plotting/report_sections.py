@@ -110,6 +110,21 @@ def _effective_label(ax, which: str) -> str:
     return ""
 
 
+def _cut_off_texts(fig: Figure, ax) -> list[str]:
+    """Which of the axes' title and axis labels reach beyond the figure's edge (as drawn)."""
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    out = []
+    for name, text in (("title", ax.title), ("xlabel", ax.xaxis.label), ("ylabel", ax.yaxis.label)):
+        if not text.get_text() or not text.get_visible():
+            continue
+        box = text.get_window_extent(renderer)
+        if box.x0 < page.x0 - 1 or box.x1 > page.x1 + 1 or box.y0 < page.y0 - 1 \
+                or box.y1 > page.y1 + 1:
+            out.append(name)
+    return out
+
+
 def figure_data(fig: Figure) -> dict:
     """The data drawn in ``fig``, per axes, as arrays (the NPZ beside a figure's PNG).
 
@@ -118,7 +133,8 @@ def figure_data(fig: Figure) -> dict:
     / ``_c`` (pcolormesh cell centres and values), ``ax{i}_bars_x`` / ``_y``
     (bar centres and heights); ``axes`` is a JSON text listing every axes with
     its title, labels (an unlabelled axis shared with a labelled one takes that
-    label), limits, whether it is a colour bar, and its series with their
+    label), limits, whether it is a colour bar, which of title and axis labels
+    are cut off at the figure's edge (``cut_off``), and its series with their
     labels and whether they are in data coordinates (reference lines such as
     ``axvline`` are not, in y).
     """
@@ -132,7 +148,8 @@ def figure_data(fig: Figure) -> dict:
         info = {"index": i, "title": ax.get_title() or ax.get_title("left"),
                 "xlabel": _effective_label(ax, "x"), "ylabel": _effective_label(ax, "y"),
                 "xlim": [float(v) for v in ax.get_xlim()], "ylim": [float(v) for v in ax.get_ylim()],
-                "colorbar": hasattr(ax, "_colorbar"), "series": []}
+                "colorbar": hasattr(ax, "_colorbar"), "series": [],
+                "cut_off": _cut_off_texts(fig, ax)}
         for j, line in enumerate(ax.get_lines()):
             key = f"ax{i}_line{j}"
             arrays[key + "_x"] = np.asarray(line.get_xdata(), dtype=float)
@@ -271,27 +288,38 @@ SPECIAL_SHORT = {"fold": "fold", "period_doubling": "PD", "neimark_sacker": "NS"
 
 
 def _label_special_points(ax, points, param) -> None:
-    """Text labels of special points, stacked so that neighbours do not print over each other.
+    """Text labels of special points that do not print over each other.
 
-    Points are sorted along x; a label whose point is within 6 % of the x-range
-    of the previous one's is moved one line further down (up to four levels).
+    Points are sorted along x; neighbours of one kind closer than 6 % of the
+    x-range share one label ("NS 5099.66, 5100.53 Hz"), and a label whose
+    point is that close to the previous label's is moved one line further
+    down (up to four levels).
     """
     if not points:
         return
     points = sorted(points, key=lambda t: t[0])
-    span = max(np.ptp([p[0] for p in points]), 1e-12)
     lo, hi = ax.get_xlim()
-    span = max(span, hi - lo)
+    near = 0.06 * max(np.ptp([p[0] for p in points]), hi - lo, 1e-12)
+    groups: list[list] = []
+    for pt in points:
+        g = groups[-1] if groups else None
+        if g and g[0][2].kind == pt[2].kind and pt[0] - g[-1][0] < near \
+                and sorted(filter(None, g[0][3])) == sorted(filter(None, pt[3])):
+            g.append(pt)
+        else:
+            groups.append([pt])
+    unit = "Hz" if param == "mesh_frequency" else "N m"
     level, last = 0, None
-    for px, py, sp, meshes in points:
-        level = (level + 1) % 4 if last is not None and px - last < 0.06 * span else 0
-        last = px
-        where = f"{px:.6g} Hz" if param == "mesh_frequency" else f"{px:.6g} N m"
+    for g in groups:
+        px, py, sp, meshes = g[0]
+        level = (level + 1) % 4 if last is not None and px - last < near else 0
+        last = g[-1][0]
         named = mesh_names([m for m in meshes if m])
-        text = SPECIAL_SHORT.get(sp.kind, sp.kind) + (f" {named}" if named else "") + f" {where}"
+        text = (SPECIAL_SHORT.get(sp.kind, sp.kind) + (f" {named}" if named else "") + " "
+                + ", ".join(f"{p[0]:.6g}" for p in g) + f" {unit}")
         ax.annotate(text, (px, py), xytext=(8, -10 - 11 * level), textcoords="offset points",
                     fontsize=7.5, color="0.15", ha="left", va="top",
-                    arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
+                    arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6, relpos=(0.0, 1.0)))
 
 
 def _fit_y_to_visible(ax, pad: float = 0.1) -> None:
@@ -400,7 +428,7 @@ def imbalance_figure(imb, sim, name: str, label: str) -> Fig | Para:
         return Para(f"{label}: bearing forces at {where} are symmetric (imbalance at solver "
                     f"noise: RMS {at_noise} F_nom, F_nom = {imb.nominal_mesh_force:.4g} N the "
                     "nominal mesh force); no orbit is drawn.")
-    fig = _figure((4.2 * len(drawn), 4.4))
+    fig = _figure((4.2 * len(drawn), 5.0))   # square panels with titles and labels
     s = sim.samples_per_period
     for k, body in enumerate(drawn):
         bf = imb.bearings[body]
@@ -412,7 +440,7 @@ def imbalance_figure(imb, sim, name: str, label: str) -> Fig | Para:
         ax.plot([0], [0], "+", color="k", ms=10)
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
-        ax.set_aspect("equal")
+        ax.set_box_aspect(1)        # square, equal scales; leaves room for the labels
         ax.set_xlabel(r"$F_x\,/\,F_{nom}$")
         ax.set_ylabel(r"$F_y\,/\,F_{nom}$")
         ax.set_title(f"{body} bearing: RMS {bf.rms_relative:.3g} F_nom", fontsize=10)
