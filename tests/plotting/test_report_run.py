@@ -138,3 +138,21 @@ def test_provenance_lists_the_saved_files(run):
     expected |= {e["file"] for e in listed["examples"]}
     assert expected == read
     assert not any(re.match(r"\(in memory", f) for f in read)
+
+
+def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
+    from gearbif.cli.main import main
+
+    res, out = run
+    assert main(["report", str(out), "--out", str(tmp_path / "r.html"),
+                 "--figures", str(tmp_path / "figs")]) == 0
+    imgs = [a for t, a in _tags((tmp_path / "r.html").read_text(encoding="utf-8")) if t == "img"]
+    pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
+    assert len(pngs) == len(imgs) and pngs == sorted(Path(f).name for f in json.loads(
+        (out / "run.json").read_text())["files"]["figures"] if f.endswith(".png"))
+    assert all((tmp_path / "figs" / p.replace(".png", ".npz")).exists() for p in pngs)
+    capsys.readouterr()
+    assert main(["report", str(out), "--out", str(tmp_path / "s.html"),
+                 "--figures", str(tmp_path / "r.html")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gearbif: error: --figures:") and err.count("\n") == 1

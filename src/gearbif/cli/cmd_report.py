@@ -5,6 +5,7 @@ directories (``gearbif map --out``), branch JSON files, a ``gearbif run``
 output directory, case TOML files or built-in case names. The HTML report is
 one self-contained file (figures embedded); ``--format md`` writes Markdown
 with the figures in ``<stem>_files/``. The numbers go to ``<stem>.json``.
+``--figures DIR`` also writes every figure as PNG with the data it draws as NPZ.
 """
 
 from __future__ import annotations
@@ -25,15 +26,22 @@ def register(subparsers) -> None:
     parser.add_argument("--format", dest="fmt", choices=("html", "md"), default=None,
                         help="html (default, or from a .md --out) or md")
     parser.add_argument("--title", default=None, help="report title (default: 'gearbif report: CASE')")
+    parser.add_argument("--figures", default=None, metavar="DIR",
+                        help="also write every figure to DIR as NN_name.png with the data drawn "
+                             "as NN_name.npz (default: not written; gearbif run writes them "
+                             "to figures/)")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from gearbif.cli.outputs import check_output_file
+    from gearbif.cli.outputs import check_output_file, check_output_folder
     from gearbif.plotting.report import build_report
 
     check_output_file("--out", args.out)
+    check_output_folder("--figures", args.figures)
     fmt = args.fmt or ("md" if args.out.lower().endswith(".md") else "html")
-    result = build_report(args.results, args.out, fmt=fmt, title=args.title)
-    print(f"report written to {result.path} ({result.figures} figures; numbers in {result.json_path})")
+    result = build_report(args.results, args.out, fmt=fmt, title=args.title,
+                          figure_dir=args.figures)
+    print(f"report written to {result.path} ({result.figures} figures; numbers in {result.json_path}"
+          + (f"; figures as PNG + NPZ in {args.figures}" if args.figures else "") + ")")
     return 0
