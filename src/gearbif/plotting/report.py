@@ -51,6 +51,7 @@ from pathlib import Path
 from .._version import __version__
 from ..model.case import Case, CaseError
 from . import report_sections as rs
+from .report_files import figure_stem, write_figures
 
 REPORT_FORMAT = "gearbif.report"
 RUN_FORMAT = "gearbif.run"
@@ -560,33 +561,3 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     return ReportResult(str(out), str(json_path), fmt, len(figures), tuple(s.title for s in sections),
                         tuple(notes), "ok", None if asset_dir is None else str(asset_dir),
                         tuple(str(p) for p in written))
-
-
-def figure_stem(k: int, fig: rs.Fig) -> str:
-    """File stem of the k-th figure (1-based): ``03_sweep_1``."""
-    return f"{k:02d}_{re.sub(r'[^A-Za-z0-9_.-]', '_', fig.name)}"
-
-
-def write_figures(figures, folder) -> list[Path]:
-    """Every figure as PNG and the data drawn as NPZ in ``folder``; the paths written."""
-    import io as _io
-
-    import numpy as np
-
-    from ..io import atomic_write
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for k, fig in enumerate(figures, start=1):
-        stem = figure_stem(k, fig)
-        atomic_write(folder / f"{stem}.png", fig.png)
-        buf = _io.BytesIO()
-        np.savez_compressed(buf, **fig.data, caption=np.array(fig.caption),
-                            gearbif_version=np.array(__version__))
-        atomic_write(folder / f"{stem}.npz", buf.getvalue())
-        written += [folder / f"{stem}.png", folder / f"{stem}.npz"]
-    for old in folder.iterdir():    # figures of an earlier report there would mislead
-        if re.fullmatch(r"\d{2,}_.*\.(png|npz)", old.name) and old not in written:
-            old.unlink()
-    return written
