@@ -22,7 +22,9 @@
    same start state (the same inputs give the identical verdict, which is
    checked) and its recorded response saved (``examples/*.npz``): no
    classification of its own;
-6. the **report** ``report.html`` (+ ``report.json``) and ``run.json``, the
+6. the **report** ``report.html`` (+ ``report.json``), built from the saved
+   files, every figure of it also as PNG with the data drawn as NPZ in
+   ``figures/``, and ``run.json``, the
    manifest of the run (case, options, gearbif version, command line, timings,
    files, the verdicts of the examples and a digest of the sweep's and the
    map's verdicts: counts, every undetermined / not settled point with its
@@ -290,7 +292,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
     from .io.branches import branch_document
-    from .plotting.report import RegimeExample, build_report, example_source, publish
+    from .plotting.report import build_report, publish
     from .sweeps import frequency_sweep
 
     say = log or (lambda msg: None)
@@ -407,12 +409,12 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
                 "options": opts.to_dict(), "files": files, "timings": timings, "notes": notes,
                 "summary": summary, "report": "report.html"}
     save_json(_jsonable(manifest), out / "run.json")
-    items = [case, sweep] + ([map_result] if map_result is not None else [])
-    items += [branch[0]] if branch is not None else []
-    items += [RegimeExample(e["simulation"], e["verdict"], example_source(e)) for e in examples]
-    items.append(manifest)
     say("report: building")
-    rep = build_report(items, out / "report.html", title=f"gearbif analysis of {case.name}")
+    # from the saved files (the provenance lists them); every figure also as PNG + NPZ
+    rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
+                       figure_dir=out / "figures")
+    files["report"] = "report.html"
+    files["figures"] = sorted(Path(p).relative_to(out).as_posix() for p in rep.figure_files)
     stage("report", t0)
     timings["total"] = round(time.perf_counter() - t_start, 3)
     manifest["timings"] = timings
@@ -514,7 +516,9 @@ def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> 
          "band_hz": [lo, hi], "sweep_points": len(sweep.values), "sweep_status": sweep.status,
          "primary_resonance_hz": peak,
          "max_rms": max((float(np.nanmax(b.rms)) for b in sweep.branches), default=None),
-         "hysteresis_bands": [[b["lo"], b["hi"]] for b in sweep.hysteresis_bands()],
+         # each band with where the sweeps jump: (last grid value before, first after) [Hz]
+         "hysteresis": [{"differ_hz": [b["lo"], b["hi"]], "up_jump_hz": b["up_jump"],
+                         "down_jump_hz": b["down_jump"]} for b in sweep.hysteresis_bands()],
          "sweep_verdicts": verdict_digest(sweep.points())}
     if map_result is not None:
         s["map"] = {"status": map_result.status, "points": len(map_result.points),
@@ -540,6 +544,13 @@ def _jsonable(value):
     return jsonable(value)
 
 
+def _jump_text(h: dict) -> str:
+    """"up sweep jumps near 8250 Hz, down sweep near 7750 Hz" of a run summary's band."""
+    def at(j):
+        return "beyond the sweep" if j is None else f"near {0.5 * (j[0] + j[1]):g} Hz"
+    return f"up sweep jumps {at(h['up_jump_hz'])}, down sweep {at(h['down_jump_hz'])}"
+
+
 def format_summary(result: RunResult) -> str:
     """The short text summary ``gearbif run`` prints."""
     s, t = result.summary, result.timings
@@ -550,8 +561,7 @@ def format_summary(result: RunResult) -> str:
     if s.get("max_rms") is not None:
         lines.append(f"  sweep {s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['sweep_points']} points "
                      f"up/down: max RMS sun.u {s['max_rms'] * 1e6:.3g} µm near {s['primary_resonance_hz']:g} Hz"
-                     + (("; hysteresis " + ", ".join(f"{a:g}-{b:g}" for a, b in s["hysteresis_bands"])
-                         + " Hz") if s["hysteresis_bands"] else ""))
+                     + "".join(f"; hysteresis: {_jump_text(h)}" for h in s["hysteresis"]))
     for name, d in (("sweep verdicts", s.get("sweep_verdicts")), ("map", s.get("map"))):
         if d is None:
             continue

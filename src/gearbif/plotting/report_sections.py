@@ -14,12 +14,14 @@ from __future__ import annotations
 import io
 import itertools
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .report_files import figure_data
 from .simulation import _style, coordinate_label, si_scale
 
 PNG_DPI = 90
@@ -46,13 +48,18 @@ class Table:
 
 @dataclass
 class Fig:
-    """A PNG figure (``name``: file stem in the Markdown format; ``legend``: its legend's labels)."""
+    """A PNG figure (``name``: file stem; ``legend``: its legend's labels).
+
+    ``data``: the data drawn, as arrays (:func:`figure_data`), written beside
+    the PNG as NPZ when the report saves its figures as files.
+    """
     name: str
     png: bytes
     caption: str
     width: int = 0
     height: int = 0
     legend: tuple = ()
+    data: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -92,7 +99,7 @@ def fmt_si(x, unit: str, digits: int = 4) -> str:
 
 
 def figure_png(fig: Figure, name: str, caption: str, dpi: int = PNG_DPI) -> Fig:
-    """Render a matplotlib figure to a :class:`Fig` (PNG bytes and pixel size)."""
+    """Render a matplotlib figure to a :class:`Fig` (PNG bytes, pixel size, data drawn)."""
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     buf = io.BytesIO()
@@ -100,13 +107,31 @@ def figure_png(fig: Figure, name: str, caption: str, dpi: int = PNG_DPI) -> Fig:
     data = buf.getvalue()
     width = int.from_bytes(data[16:20], "big")
     height = int.from_bytes(data[20:24], "big")
-    return Fig(name, data, caption, width, height)
+    return Fig(name, data, caption, width, height, data=figure_data(fig))
 
 
 def _figure(figsize):
     fig = Figure(figsize=figsize, dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def mesh_names(meshes) -> str:
+    """Mesh names grouped by kind: "sun-planet1–3", "ring-planet1, ring-planet3"."""
+    kinds = {}
+    for mesh in meshes:
+        m = re.fullmatch(r"(.*?)(\d+)", mesh)
+        kinds.setdefault(m.group(1) if m else mesh, []).append(int(m.group(2)) if m else None)
+    parts = []
+    for base, nums in sorted(kinds.items()):
+        nums = sorted(n for n in nums if n is not None)
+        if not nums:
+            parts.append(base)
+        elif len(nums) > 2 and nums == list(range(nums[0], nums[-1] + 1)):
+            parts.append(f"{base}{nums[0]}–{nums[-1]}")
+        else:
+            parts += [f"{base}{n}" for n in nums]
+    return ", ".join(parts)
 
 
 # --------------------------------------------------------------------------- case and modes
@@ -174,6 +199,62 @@ def _runs(flags):
     return out
 
 
+SPECIAL_SHORT = {"fold": "fold", "period_doubling": "PD", "neimark_sacker": "NS",
+                 "branch_point": "BP", "grazing": "grazing"}
+
+
+def _label_special_points(ax, points, param) -> None:
+    """Text labels of special points that do not print over each other.
+
+    Points are sorted along x; neighbours of one kind closer than 6 % of the
+    x-range share one label ("NS 5099.66, 5100.53 Hz"), and a label whose
+    point is that close to the previous label's is moved one line further
+    down (up to four levels).
+    """
+    if not points:
+        return
+    points = sorted(points, key=lambda t: t[0])
+    lo, hi = ax.get_xlim()
+    near = 0.06 * max(np.ptp([p[0] for p in points]), hi - lo, 1e-12)
+    groups: list[list] = []
+    for pt in points:
+        g = groups[-1] if groups else None
+        if g and g[0][2].kind == pt[2].kind and pt[0] - g[-1][0] < near \
+                and sorted(filter(None, g[0][3])) == sorted(filter(None, pt[3])):
+            g.append(pt)
+        else:
+            groups.append([pt])
+    unit = "Hz" if param == "mesh_frequency" else "N m"
+    level, last = 0, None
+    for g in groups:
+        px, py, sp, meshes = g[0]
+        level = (level + 1) % 4 if last is not None and px - last < near else 0
+        last = g[-1][0]
+        named = mesh_names([m for m in meshes if m])
+        text = (SPECIAL_SHORT.get(sp.kind, sp.kind) + (f" {named}" if named else "") + " "
+                + ", ".join(f"{p[0]:.6g}" for p in g) + f" {unit}")
+        ax.annotate(text, (px, py), xytext=(8, -10 - 11 * level), textcoords="offset points",
+                    fontsize=7.5, color="0.15", ha="left", va="top",
+                    arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6, relpos=(0.0, 1.0)))
+
+
+def _fit_y_to_visible(ax, pad: float = 0.1) -> None:
+    """y limits from the data-coordinate lines inside the current x limits (10 % margins)."""
+    x0, x1 = sorted(ax.get_xlim())
+    ys = []
+    for line in ax.get_lines():
+        if line.get_transform() != ax.transData:
+            continue
+        x = np.asarray(line.get_xdata(), float)
+        y = np.asarray(line.get_ydata(), float)
+        ys.append(y[(x >= x0) & (x <= x1) & np.isfinite(y)])
+    y = np.concatenate(ys) if ys else np.empty(0)
+    if y.size:
+        lo, hi = float(y.min()), float(y.max())
+        d = max(hi - lo, 1e-3 * max(abs(hi), 1e-30))
+        ax.set_ylim(max(lo - pad * d, 0.0) if lo >= 0 else lo - pad * d, hi + pad * d)
+
+
 def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
     """Continuation branches (RMS of sun.u; stable solid, unstable dashed) with special points."""
     fig = _figure((10.0, 5.6))
@@ -193,15 +274,16 @@ def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
             ax.plot(x[o], br.rms[o] * fy, ls=":" if br.direction == "down" else "-", lw=0.9,
                     color="0.65", marker="." if br.direction == "up" else "o", ms=3, mfc="none",
                     label=f"sweep {br.direction}")
-    seen = set()
+    seen, labels = set(), {}
     for k, b in enumerate(branches):
         x, r, st = np.asarray(b.parameter_values, float), np.asarray(b.rms, float), np.asarray(b.stable)
         colour = f"C{k % 10}"
         for i, j, stable in _runs(st):
             lab = f"period-{b.period_k} branch {k + 1}, {'stable' if stable else 'unstable'}"
             jj = min(j + 1, len(x))
-            ax.plot(x[i:jj], r[i:jj] * fy, ls="-" if stable else "--", lw=2.0 if stable else 1.3,
-                    color=colour, label=lab if lab not in seen else None)
+            ax.plot(x[i:jj], r[i:jj] * fy, ls="-" if stable else (0, (4, 2)), lw=2.0,
+                    color=colour, alpha=1.0 if stable else 0.9,
+                    label=lab if lab not in seen else None, zorder=3 if stable else 4)
             seen.add(lab)
         for sp in b.special_points:
             mk, c = SPECIAL_MARKERS.get(sp.kind, ("*", "k"))
@@ -210,11 +292,19 @@ def branch_figure(branches, sweeps, name: str, title: str) -> Fig:
             ax.plot([px], [sp.rms * fy], mk, color=c, mfc="none" if sp.kind == "grazing" else c,
                     ms=7, mew=1.2, label=lab if lab not in seen else None, zorder=5)
             seen.add(lab)
+            # one label per place (the planets graze together, by symmetry)
+            labels.setdefault((sp.kind, round(px, 2)), (px, sp.rms * fy, sp, []))[3].append(sp.mesh)
+    _label_special_points(ax, list(labels.values()), param)
+    xs = np.concatenate([np.asarray(b.parameter_values, float) for b in branches])
+    xs = xs[np.isfinite(xs)]
+    if xs.size:     # the branch fills the axes; the sweeps beyond it are context only
+        pad = 0.12 * max(np.ptp(xs), 1e-3 * max(abs(xs.max()), 1.0))
+        ax.set_xlim(xs.min() - pad, xs.max() + pad)
+        _fit_y_to_visible(ax)
     ax.set_xlabel("mesh frequency f_m [Hz]" if param == "mesh_frequency" else "sun torque T [N m]")
     ax.set_ylabel(f"RMS of {coordinate_label('sun.u')} [{uy}]")
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
-    ax.set_ylim(bottom=0)
     _style(ax)
     return figure_png(fig, name, "Continuation of periodic orbits (pseudo-arclength, shooting "
                       "with Floquet multipliers): stable solid, unstable dashed; special points "
@@ -231,34 +321,55 @@ def example_figure(sim, name: str, label: str) -> Fig:
                       f"f_m = {sim.mesh_frequency_hz:.6g} Hz, T = {sim.torque:.6g} N m.")
 
 
-def imbalance_figure(imb, sim, name: str, label: str) -> Fig:
-    """Bearing force orbits F_x-F_y of the central bodies (sun, ring, carrier)."""
+SYMMETRIC_NOISE = 1e-6
+"""Bearing force RMS / F_nom below which a response is symmetric (the verdict's threshold)."""
+
+
+def imbalance_figure(imb, sim, name: str, label: str) -> Fig | Para:
+    """Bearing force orbits F_x-F_y / F_nom of the central bodies with an imbalance above noise.
+
+    A body whose bearing force RMS is below :data:`SYMMETRIC_NOISE` F_nom is not
+    drawn (its orbit would be solver noise); when no body has one, the result
+    is a sentence "symmetric (imbalance at solver noise)" with the values.
+    """
     bodies = [b for b in ("sun", "ring", "carrier") if b in imb.bearings]
-    fig = _figure((4.2 * len(bodies), 4.4))
+    if not imb.nominal_mesh_force > 0:
+        return Para(f"{label}: no bearing force orbits (no nominal mesh force at torque "
+                    f"{sim.torque:.6g} N m to compare them with).")
+    noise = [b for b in bodies if imb.bearings[b].rms_relative < SYMMETRIC_NOISE]
+    drawn = [b for b in bodies if b not in noise]
+    at_noise = ", ".join(f"{b} {imb.bearings[b].rms_relative:.1g}" for b in noise)
+    where = f"f_m = {sim.mesh_frequency_hz:.6g} Hz, T = {sim.torque:.6g} N m"
+    if not drawn:
+        return Para(f"{label}: bearing forces at {where} are symmetric (imbalance at solver "
+                    f"noise: RMS {at_noise} F_nom, F_nom = {imb.nominal_mesh_force:.4g} N the "
+                    "nominal mesh force); no orbit is drawn.")
+    fig = _figure((4.2 * len(drawn), 5.0))   # square panels with titles and labels
     s = sim.samples_per_period
-    for k, body in enumerate(bodies):
+    for k, body in enumerate(drawn):
         bf = imb.bearings[body]
-        ax = fig.add_subplot(1, len(bodies), k + 1)
-        fx, fy = bf.force[:, 0], bf.force[:, 1]
-        # axes at least +-1e-3 F_nom: a balanced response (round-off forces) shows as a dot
-        lim = 1.1 * max(float(np.max(np.abs(bf.force))) if bf.force.size else 0.0, 1e-3 * bf.nominal)
-        fac, unit = si_scale([lim], "N")
-        ax.plot(fx * fac, fy * fac, lw=0.7, color="C0")
-        ax.plot(fx[::s] * fac, fy[::s] * fac, "o", ms=2.5, color="C3")
+        ax = fig.add_subplot(1, len(drawn), k + 1)
+        fx, fy = bf.force[:, 0] / bf.nominal, bf.force[:, 1] / bf.nominal
+        lim = 1.1 * float(np.max(np.abs(np.concatenate([fx, fy]))))
+        ax.plot(fx, fy, lw=0.7, color="C0")
+        ax.plot(fx[::s], fy[::s], "o", ms=2.5, color="C3")
         ax.plot([0], [0], "+", color="k", ms=10)
-        ax.set_xlim(-lim * fac, lim * fac)
-        ax.set_ylim(-lim * fac, lim * fac)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"F_x [{unit}]")
-        ax.set_ylabel(f"F_y [{unit}]")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_box_aspect(1)        # square, equal scales; leaves room for the labels
+        ax.set_xlabel(r"$F_x\,/\,F_{nom}$")
+        ax.set_ylabel(r"$F_y\,/\,F_{nom}$")
         ax.set_title(f"{body} bearing: RMS {bf.rms_relative:.3g} F_nom", fontsize=10)
         _style(ax)
-    fig.suptitle(f"Bearing force orbits at f_m = {sim.mesh_frequency_hz:.6g} Hz "
-                 f"(cyclic-symmetry index {imb.symmetry_index:.3g})", fontsize=11)
+    fig.suptitle(f"Bearing force orbits at {where} (cyclic-symmetry index "
+                 f"{imb.symmetry_index:.3g})", fontsize=11)
     return figure_png(fig, name, f"{label}: bearing force orbits F_x–F_y of the central bodies "
-                      "(red: once per mesh period; + the bearing centre). A cyclically symmetric "
-                      "response is balanced; symmetry breaking shows as a dynamic imbalance. "
-                      f"F_nom = {imb.nominal_mesh_force:.4g} N (nominal mesh force).")
+                      "relative to the nominal mesh force F_nom = "
+                      f"{imb.nominal_mesh_force:.4g} N (red: once per mesh period; + the bearing "
+                      "centre). A cyclically symmetric response is balanced; symmetry breaking "
+                      "shows as a dynamic imbalance."
+                      + (f" Symmetric (imbalance at solver noise, RMS in F_nom): {at_noise}."
+                         if noise else ""))
 
 
 # --------------------------------------------------------------------------- result sections
@@ -278,7 +389,15 @@ def branches_section(branches, sweeps, doc: dict, special: list) -> Section | No
             detail = [sp.side.replace("_", " ")] if sp.side else []
             if sp.multiplier is not None:
                 mu = complex(sp.multiplier)
-                detail.append(f"|μ| = {abs(mu):.4f}, arg μ = {math.degrees(math.atan2(mu.imag, mu.real)):.1f}°")
+                detail.append(f"μ = {mu.real:.4f} {'+-'[mu.imag < 0]} {abs(mu.imag):.4f}i "
+                              f"(|μ| = {abs(mu):.4f}, arg μ = "
+                              f"{math.degrees(math.atan2(mu.imag, mu.real)):.1f}°)")
+            if sp.unstable_before is not None and sp.unstable_after is not None:
+                # a crossing changes the number of multipliers outside the unit circle
+                before, after = sp.unstable_before, sp.unstable_after
+                change = ("loss of stability" if before == 0 else "stability regained"
+                          if after == 0 else "the orbit stays unstable")
+                detail.append(f"multipliers outside the unit circle {before} → {after} ({change})")
             detail.append(f"RMS {fmt_si(sp.rms, 'm')}")
             special.append({"source": f"branch {k}", "kind": sp.kind, "torque": sp.torque,
                             "mesh_frequency_hz": sp.mesh_frequency_hz, "mesh": sp.mesh,
