@@ -118,7 +118,8 @@ def test_linear_gear_multipliers_match_independent_monodromy():
 # ---------------------------------------------------------------- (b) rotational, contact loss
 
 def test_rotational_orbit_loses_contact_and_newton_is_quadratic(rot_model, rot_orbit):
-    o = rot_orbit
+    o = gear_periodic_orbit(rot_model, F_LOSS, transient_periods=20,
+                            options=ShootingOptions(relaxation_periods=20, jacobian="newton"))
     assert o.converged, o.status
     assert o.period_k == 1 and o.period == pytest.approx(1 / F_LOSS, rel=1e-15)
     assert o.parameters == {"mesh_frequency": F_LOSS, "torque": rot_model.case.sun_torque}
@@ -137,6 +138,32 @@ def test_rotational_orbit_loses_contact_and_newton_is_quadratic(rot_model, rot_o
     # Newton from a shorter transient lands on the same orbit
     o2 = gear_periodic_orbit(rot_model, F_LOSS, transient_periods=200)
     assert np.linalg.norm(o2.x0 - o.x0) <= 1e-8 * np.linalg.norm(o.x0)
+
+
+@pytest.mark.parametrize("jacobian", ["broyden", "chord"])
+def test_reused_monodromy_reaches_the_newton_orbit_and_multipliers(rot_model, rot_orbit, jacobian):
+    """Broyden (the default, ``rot_orbit``) and chord iterates integrate plain periods; the
+    orbit is Newton's to the tolerance and its multipliers come from a fresh monodromy."""
+    newton = gear_periodic_orbit(rot_model, F_LOSS, transient_periods=20,
+                                 options=ShootingOptions(relaxation_periods=20, jacobian="newton"))
+    o = rot_orbit if jacobian == "broyden" else gear_periodic_orbit(
+        rot_model, F_LOSS, transient_periods=20,
+        options=ShootingOptions(relaxation_periods=20, jacobian=jacobian))
+    assert o.converged and newton.converged
+    # both within tol = 1e-9 |x| of the fixed point; M - I is well conditioned here
+    scale = np.linalg.norm(newton.x0)
+    assert np.linalg.norm(o.x0 - newton.x0) <= 1e-8 * scale
+    assert o.residual_norm <= 1e-9 * scale
+    # the multipliers are the monodromy's at the returned state: the same integration
+    _, M, _ = GearFlowMap(rot_model, 1, rtol=1e-10)(o.x0, F_LOSS, with_monodromy=True)
+    np.testing.assert_array_equal(o.monodromy, M)
+    np.testing.assert_allclose(o.multipliers, newton.multipliers, rtol=0, atol=1e-7)
+    # cost: every iterate and line-search trial is a plain period; monodromies only at the
+    # start, at refreshes and at the converged point
+    c = o.counters
+    assert c["monodromy_evaluations"] == 2 + c["jacobian_refreshes"]
+    assert c["flow_evaluations"] > c["monodromy_evaluations"]
+    assert newton.counters["monodromy_evaluations"] == newton.counters["flow_evaluations"]
 
 
 def test_rotational_monodromy_matches_finite_differences_and_liouville(rot_model, rot_orbit):

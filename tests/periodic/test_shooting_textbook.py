@@ -202,13 +202,36 @@ def test_duffing_monodromy_matches_finite_differences_and_scipy():
 def test_newton_converges_quadratically_on_duffing():
     p = params(**DUFFING, W=1.6)
     orbit = find_periodic_orbit(flowmap(p), np.array([0.5, 0.5]), 1.6,
-                                ShootingOptions(tol=1e-12))
+                                ShootingOptions(tol=1e-12, jacobian="newton"))
     assert orbit.converged
     r = np.array(orbit.residual_history)
     big = r[r > 1e-9]
     # e_{j+1} <= C e_j^2 while above the noise floor: log-ratio order close to 2
     orders = np.log(big[2:] / big[1:-1]) / np.log(big[1:-1] / big[:-2])
     assert big.size >= 3 and np.all(orders[-1:] > 1.6), r
+
+
+def test_broyden_is_superlinear_and_chord_linear_on_duffing():
+    """Same orbit as Newton; Broyden's contraction factor falls to ~1e-3, chord's stays
+    bounded away from 0 (linear); both integrate the monodromy only twice (first iterate
+    and converged point: no refresh is needed from this start)."""
+    p = params(**DUFFING, W=1.6)
+    x0 = np.array([0.5, 0.5])
+    newton = find_periodic_orbit(flowmap(p), x0, 1.6, ShootingOptions(tol=1e-12,
+                                                                      jacobian="newton"))
+    for mode in ("broyden", "chord"):
+        o = find_periodic_orbit(flowmap(p), x0, 1.6, ShootingOptions(tol=1e-12, jacobian=mode))
+        assert o.converged, o.status
+        np.testing.assert_allclose(o.x0, newton.x0, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(o.multipliers, newton.multipliers, rtol=0, atol=1e-10)
+        assert o.counters["monodromy_evaluations"] == 2 and o.counters["jacobian_refreshes"] == 0
+        r = np.array(o.residual_history)
+        ratios = r[1:] / r[:-1]
+        if mode == "broyden":
+            assert ratios[2:].min() < 1e-2 and o.iterations < 2 * newton.iterations
+        else:
+            big = ratios[r[1:] > 1e-9]
+            assert big.min() > 1e-3 and big.max() < 0.5 and o.iterations > newton.iterations
 
 
 def test_failure_statuses():
@@ -251,6 +274,10 @@ def test_options_validation():
         ShootingOptions(tol=0.0)
     with pytest.raises(ValueError, match="options.max_iter"):
         ShootingOptions(max_iter=-1)
+    with pytest.raises(ValueError, match="options.jacobian"):
+        ShootingOptions(jacobian="secant")
+    with pytest.raises(ValueError, match="options.refresh_ratio"):
+        ShootingOptions(refresh_ratio=1.0)
     fm = flowmap(params(F=1.0))
     with pytest.raises(ValueError, match="x0"):
         find_periodic_orbit(fm, np.zeros(3), 1.0)

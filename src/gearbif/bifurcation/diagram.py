@@ -123,6 +123,18 @@ def _near(collapse, sp, n) -> bool:
     return du <= 2.0 * collapse.defect + 0.05 * math.sqrt(n) and dp <= 1e-3 * max(abs(sp.p), 1.0)
 
 
+def newton_steps(options: ContinuationOptions) -> ContinuationOptions:
+    """``options`` with Newton correctors (fresh monodromy at every iterate).
+
+    A period doubling of the symmetric gear is often that of a multiplier
+    pair (the planets' symmetry): the period-2k orbits near it form a family,
+    and a corrector reusing its Jacobian drifts along the family, off the
+    symmetric orbits the switching started on; exact Newton steps stay on them.
+    Switched branches are short, so their cost hardly matters.
+    """
+    return dataclasses.replace(options, jacobian_update="newton", target_newton_iterations=4)
+
+
 def orbit_diagram(root: OrbitProblem, root_branch: Branch, p_from: float, p_to: float,
                   options: ContinuationOptions, *, max_depth: int = 2,
                   amplitude: float = 0.05, symmetries=(),
@@ -139,9 +151,10 @@ def orbit_diagram(root: OrbitProblem, root_branch: Branch, p_from: float, p_to: 
     max_depth : switching depth (1: only period-2k from the root).
     amplitude : epsilon of the start points (scaled state units).
     symmetries : candidate state permutations (see :func:`planet_transpositions`).
-    child_options : engine options of switched branches (default ``options``).
+    child_options : engine options of switched branches (default ``options``); their
+        correctors always take Newton steps (:func:`newton_steps`).
     """
-    child_options = options if child_options is None else child_options
+    child_options = newton_steps(options if child_options is None else child_options)
     bounds = (float(p_from), float(p_to))
     n = int(root_branch.u.shape[1]) if root_branch.n_points else 0
     parents: dict[int, OrbitProblem] = {}
@@ -165,6 +178,7 @@ def orbit_diagram(root: OrbitProblem, root_branch: Branch, p_from: float, p_to: 
                 return []            # a period-2k branch already ends at this period doubling
         parent = parent_of(k)
         child = root.spawn_problem(2 * k)
+        child.residual_with_monodromy = True        # Newton steps: one flow for F and F_u
         start = period_doubling_start(parent, child, sp.u, sp.p, p_bounds=bounds,
                                       symmetries=symmetries, amplitude=amplitude,
                                       theta=options.theta, tol=options.newton_tol,
@@ -452,6 +466,7 @@ def period_doubled_branch(case, pd: GearSpecialPoint, f_from: float, f_to: float
     parent = GearOrbitProblem(model, pd.period_k, "mesh_frequency", pd.torque,
                               pd.mesh_frequency_hz, opts.orbit)
     child = parent.spawn_problem(2 * pd.period_k)
+    child.residual_with_monodromy = True            # Newton steps: one flow for F and F_u
     syms = planet_transpositions(model.dof_names) if opts.use_symmetry else ()
     eng = opts.orbit.engine_options(1)
     start = period_doubling_start(parent, child, np.asarray(pd.x) / parent.scale, 1.0,
@@ -464,6 +479,7 @@ def period_doubled_branch(case, pd: GearSpecialPoint, f_from: float, f_to: float
         return _empty_branch(model, child, f"no period-{child.period_k} start: {start.reason}",
                              wall), start
     child.watch_collapse(with_period(child.flowmap, pd.period_k))
-    eng = dataclasses.replace(eng, max_steps=opts.child_max_steps or opts.orbit.max_steps)
+    eng = newton_steps(dataclasses.replace(eng, max_steps=opts.child_max_steps or
+                                           opts.orbit.max_steps))
     br = continuation(child.problem(f_from, f_to), start.u, start.p, eng, tangent=start.tangent)
     return gear_branch(model, child, br, wall), start

@@ -33,7 +33,7 @@ from ..integrate.simulate import as_model
 from ..model.case import CaseError
 from ..model.limits import check_rtol
 from ..periodic import (GearFlowMap, PeriodicOrbit, gear_periodic_orbit, grazing_margins,
-                        orbit_samples)
+                        orbit_samples, orbit_samples_and_margins)
 from .orbit_problem import OrbitProblem
 
 __all__ = ["OrbitContinuationOptions", "GearSpecialPoint", "GearBranch", "GearOrbitProblem",
@@ -57,7 +57,13 @@ class OrbitContinuationOptions:
     ``ds``, ``ds_min`` and ``ds_max`` are in the engine's scaled units (state in
     static deflections, parameter relative to its start value); ``rtol`` is the
     flow map's tolerance; ``samples_per_period`` the monitor's sampling;
-    ``grazing`` switches the grazing test functions on.
+    ``grazing`` switches the grazing test functions on. ``jacobian_update``
+    is the correctors' use of the monodromy (:class:`~gearbif.continuation.
+    ContinuationOptions`): ``"broyden"`` (default) and ``"chord"`` reuse the
+    monodromy of the previous point and integrate plain periods for the
+    residuals, ``"newton"`` integrates the monodromy at every iterate. Every
+    accepted point gets a fresh monodromy either way (its tangent and
+    multipliers).
     """
 
     ds: float = 0.01
@@ -70,6 +76,7 @@ class OrbitContinuationOptions:
     samples_per_period: int = 64
     grazing: bool = True
     theta: float = 0.5
+    jacobian_update: str = "broyden"
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -87,12 +94,21 @@ class OrbitContinuationOptions:
         check_rtol(self.rtol, "options.rtol")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
+        if self.jacobian_update not in ("newton", "chord", "broyden"):
+            raise CaseError(f"options.jacobian_update: must be 'newton', 'chord' or 'broyden', "
+                            f"got {self.jacobian_update!r}")
 
     def engine_options(self, direction: int) -> ContinuationOptions:
         return ContinuationOptions(ds=self.ds, ds_min=self.ds_min, ds_max=self.ds_max,
                                    max_steps=self.max_steps, direction=direction,
                                    newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
-                                   theta=self.theta)
+                                   theta=self.theta, jacobian_update=self.jacobian_update,
+                                   target_newton_iterations=self.target_iterations())
+
+    def target_iterations(self) -> int:
+        """Corrector iterations the step adaptation aims at: 4 Newton steps, or 6 iterations
+        reusing a monodromy (each costs a plain period instead of a monodromy)."""
+        return 4 if self.jacobian_update == "newton" else 6
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -256,7 +272,8 @@ class GearOrbitProblem(OrbitProblem):
         self.fixed = {other: float(fixed_value)}
         self.options = options
         flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol)
-        super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits")
+        super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
+                         residual_with_monodromy=options.jacobian_update == "newton")
         b = np.asarray(model.arrays.b)
         self.backlash_meshes = [m for m in range(model.n_mesh) if b[m] > 0]
         names = model.mesh_names
@@ -278,11 +295,18 @@ class GearOrbitProblem(OrbitProblem):
         return self.fixed["mesh_frequency"], p
 
     def extra_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
-        samples = orbit_samples(self.model, orbit, self.options.samples_per_period)
-        out["rms"] = samples.rms("sun.u")
         if self.options.grazing and self.backlash_meshes:
-            gm = grazing_margins(self.model, orbit)
+            samples, gm = orbit_samples_and_margins(self.model, orbit,
+                                                    self.options.samples_per_period)
+            out["rms"] = samples.rms("sun.u")
             out["margins"] = gm.test_functions()
+        else:
+            out["rms"] = orbit_samples(self.model, orbit, self.options.samples_per_period).rms(
+                "sun.u")
+
+    def extra_probe_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
+        if self.options.grazing and self.backlash_meshes:
+            out["margins"] = grazing_margins(self.model, orbit).test_functions()
 
     def test_functions(self, u, p, info) -> np.ndarray:
         return np.asarray(info["margins"], dtype=float)

@@ -103,10 +103,15 @@ class OrbitProblem:
         Relative step of the central difference dF/dlambda.
     name : str
         Label of the problem.
+    residual_with_monodromy : bool
+        Integrate the monodromy with every residual (one flow serves F and
+        F_u: right for a corrector that evaluates F_u at every iterate);
+        False evaluates F by a plain flow and F_u by one with the monodromy
+        (right when the corrector reuses its Jacobian).
     """
 
     def __init__(self, flowmap: FlowMap, p_ref: float, *, scale: float | None = None,
-                 dfdp_step: float = 1e-6, name: str = ""):
+                 dfdp_step: float = 1e-6, name: str = "", residual_with_monodromy: bool = True):
         if not (math.isfinite(p_ref) and p_ref != 0.0):
             raise ValueError(f"p_ref: must be a finite non-zero number, got {p_ref!r}")
         self.flowmap = flowmap
@@ -117,6 +122,7 @@ class OrbitProblem:
         self.p_ref = float(p_ref)
         self.period_k = int(flowmap.period_k)
         self.dfdp_step = float(dfdp_step)
+        self.residual_with_monodromy = bool(residual_with_monodromy)
         self.name = name or f"period-{self.period_k} orbits"
         self._monitor_cache: OrderedDict = OrderedDict()
         self.monitor_evaluations = 0
@@ -145,11 +151,16 @@ class OrbitProblem:
     def spawn_problem(self, period_k: int) -> "OrbitProblem":
         """The same problem for period-``period_k`` orbits (same scaling)."""
         return OrbitProblem(with_period(self.flowmap, period_k), self.p_ref, scale=self.scale,
-                            dfdp_step=self.dfdp_step)
+                            dfdp_step=self.dfdp_step,
+                            residual_with_monodromy=self.residual_with_monodromy)
 
     # ------------------------------------------------------------ F, F_u, F_p
     def residual(self, u, lam) -> np.ndarray:
-        return self.system.residual(self.state(u), self.physical(lam)) / self.scale
+        F, _, info = self.system.evaluate(self.state(u), self.physical(lam),
+                                          with_monodromy=self.residual_with_monodromy)
+        if not info.ok:
+            raise FloatingPointError(f"flow map failed: {info.message}")
+        return F / self.scale
 
     def jacobian(self, u, lam) -> np.ndarray:
         return self.system.jacobian(self.state(u), self.physical(lam))
@@ -186,13 +197,30 @@ class OrbitProblem:
         return (x_end - x) / self.scale
 
     # ------------------------------------------------------------ orbit and monitor
-    def orbit(self, u, lam) -> PeriodicOrbit:
-        """The PeriodicOrbit of a point (multipliers from the cached monodromy)."""
+    def orbit(self, u, lam, with_multipliers: bool = True) -> PeriodicOrbit:
+        """The PeriodicOrbit of a point (multipliers from the cached monodromy).
+
+        ``with_multipliers=False``: a plain flow only, the multipliers, vectors
+        and monodromy are NaN (for quantities of the orbit itself: samples,
+        grazing margins).
+        """
         x = self.state(u)
         pp = self.physical(lam)
-        F, M, info = self.system.evaluate(x, pp, with_monodromy=True)
+        F, M, info = self.system.evaluate(x, pp, with_monodromy=with_multipliers)
         if not info.ok:
             raise FloatingPointError(f"flow map failed: {info.message}")
+        if M is None:
+            n = x.size
+            M = np.full((n, n), np.nan)
+            mu, vec = np.full(n, np.nan + 0j), np.full((n, n), np.nan + 0j)
+            return PeriodicOrbit(
+                x0=x, p=pp, parameter=self.flowmap.parameter,
+                parameters=self.flowmap.parameters(pp), period_k=self.period_k,
+                period=self.flowmap.period(pp), multipliers=mu, floquet_vectors=vec, monodromy=M,
+                residual_norm=float(np.linalg.norm(F)), residual_history=(), iterations=0,
+                status="converged", stable=False, stability_margin=float("nan"),
+                contact_signature=self.flowmap.contact_signature(info), counters={},
+                tolerances=self.flowmap.tolerances())
         mu, vec = floquet(M)
         return PeriodicOrbit(
             x0=x, p=pp, parameter=self.flowmap.parameter, parameters=self.flowmap.parameters(pp),
@@ -205,6 +233,9 @@ class OrbitProblem:
 
     def extra_monitor(self, u, lam, orbit: PeriodicOrbit, out: dict) -> None:
         """Subclass hook: add monitored quantities to ``out``."""
+
+    def extra_probe_monitor(self, u, lam, orbit: PeriodicOrbit, out: dict) -> None:
+        """Subclass hook: what the test functions read, for :meth:`probe_monitor`."""
 
     test_names: tuple = ()
 
@@ -243,6 +274,16 @@ class OrbitProblem:
             self._monitor_cache.popitem(last=False)
         return out
 
+    def probe_monitor(self, u, lam) -> dict:
+        """What the test functions need at a location probe (no multipliers: a plain flow)."""
+        wall = time.perf_counter()
+        orbit = self.orbit(u, lam, with_multipliers=False)
+        out = {"period": self.period_k}
+        self.extra_probe_monitor(u, lam, orbit, out)
+        self.monitor_evaluations += 1
+        self.monitor_seconds += time.perf_counter() - wall
+        return out
+
     def _check_collapse(self, u, lam, d, nd) -> None:
         last = self._last_defect
         if last is not None:
@@ -279,6 +320,7 @@ class OrbitProblem:
         return ContinuationProblem(
             residual=self.residual, jacobian=self.jacobian, dfdp=self.dfdp, monitor=self.monitor,
             test_functions=self.test_functions if names else None, test_names=names,
+            probe_monitor=self.probe_monitor if names else None,
             describe=self.describe, p_min=lo, p_max=hi, name=self.name)
 
     def finalize(self, branch: Branch) -> Branch:

@@ -36,6 +36,7 @@ callback exceptions included) ends the run with a ``status`` and ``stop_reason``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -68,6 +69,7 @@ class _Point:
     counts: dict | None = None
     newton_iterations: int = 0
     ds: float = 0.0
+    derivs: tuple | None = None        # (F_u, F_p) at the point (chord Jacobian of the next step)
 
     @property
     def x(self) -> np.ndarray:
@@ -96,6 +98,11 @@ def branch_tangent(problem: ContinuationProblem, u: np.ndarray, p: float, theta:
     ndarray (n+1,)
         Tangent with ||t||_theta = 1. Raises if the derivatives cannot be evaluated.
     """
+    return _tangent_and_derivatives(problem, u, p, theta, reference, counter)[0]
+
+
+def _tangent_and_derivatives(problem, u, p, theta, reference, counter):
+    """(unit tangent, (F_u, F_p)) at a solution (see :func:`branch_tangent`)."""
     u = np.asarray(u, dtype=float)
     n = u.size
     w = arclength_weights(n, theta)
@@ -119,7 +126,7 @@ def branch_tangent(problem: ContinuationProblem, u: np.ndarray, p: float, theta:
         z = np.linalg.svd(a)[2][-1]
         if reference is not None and weighted_dot(z, reference, w) < 0:
             z = -z
-    return z / weighted_norm(z, w)
+    return z / weighted_norm(z, w), (jac, fp)
 
 
 def continuation(problem: ContinuationProblem, u0: np.ndarray, p0: float,
@@ -197,18 +204,30 @@ class _Run:
         self.counter.add(res.n_residual_evals, res.n_jacobian_evals)
         return res
 
-    def _tangent(self, u: np.ndarray, p: float, reference: np.ndarray | None) -> np.ndarray:
-        return branch_tangent(self.problem, u, p, self.opt.theta, reference, self.counter)
+    def _tangent(self, u: np.ndarray, p: float, reference: np.ndarray | None) -> tuple:
+        """(unit tangent, (F_u, F_p)) at a corrected point."""
+        return _tangent_and_derivatives(self.problem, u, p, self.opt.theta, reference,
+                                        self.counter)
+
+    def _newton_options(self, derivs) -> dict:
+        opt = self.opt
+        return dict(tol=opt.newton_tol, max_iter=opt.newton_max_iter, update=opt.jacobian_update,
+                    derivatives=derivs, refresh_ratio=opt.refresh_ratio)
 
     def _where(self, point: _Point) -> str:
         text = self.problem.describe_point(point.u, point.p)
         return f"; state: {text}" if text else ""
 
     def _make_point(self, u: np.ndarray, p: float, tangent: np.ndarray | None,
-                    iterations: int, ds: float) -> _Point:
-        """Evaluate monitor and test functions at a corrected point."""
+                    iterations: int, ds: float, derivs: tuple | None = None,
+                    probe: bool = False) -> _Point:
+        """Evaluate monitor and test functions at a corrected point.
+
+        ``probe``: the cheaper probe monitor (locating a test-function sign change).
+        """
+        evaluate = self.problem.evaluate_probe_monitor if probe else self.problem.evaluate_monitor
         try:
-            monitor = self.problem.evaluate_monitor(u, p, self.counter)
+            monitor = evaluate(u, p, self.counter)
         except Exception as exc:
             raise _CallbackError(
                 f"monitor raised {type(exc).__name__}: {exc} at p={p:.10g}") from exc
@@ -222,7 +241,8 @@ class _Run:
             counts = multiplier_counts(monitor["multipliers"], self.opt.multiplier_tol,
                                        self.opt.multiplier_real_tol)
         return _Point(u=u, p=float(p), tangent=tangent, monitor=monitor, tests=tests,
-                      counts=counts, newton_iterations=int(iterations), ds=float(ds))
+                      counts=counts, newton_iterations=int(iterations), ds=float(ds),
+                      derivs=derivs)
 
     # ------------------------------------------------------------ main loop
     def execute(self, u0: np.ndarray, p0: float, tangent: np.ndarray | None) -> Branch:
@@ -238,19 +258,18 @@ class _Run:
 
     def _run(self, u0: np.ndarray, p0: float, tangent: np.ndarray | None) -> tuple[str, str]:
         opt, prob = self.opt, self.problem
-        res = self._count(newton_fixed_parameter(prob, u0, p0, tol=opt.newton_tol,
-                                                 max_iter=opt.newton_max_iter))
+        res = self._count(newton_fixed_parameter(prob, u0, p0, **self._newton_options(None)))
         if not res.converged:
             text = prob.describe_point(res.u, p0)
             return "corrector_failed", (f"initial point not converged at p={p0:.10g}: {res.reason}"
                                         + (f"; state: {text}" if text else ""))
         try:
-            t0 = self._tangent(res.u, p0, tangent)
+            t0, derivs = self._tangent(res.u, p0, tangent)
         except Exception as exc:
             return "error", f"tangent at the initial point failed: {type(exc).__name__}: {exc}"
         if tangent is None and t0[-1] * opt.direction < 0:
             t0 = -t0
-        self.points.append(self._make_point(res.u, p0, t0, res.iterations, 0.0))
+        self.points.append(self._make_point(res.u, p0, t0, res.iterations, 0.0, derivs))
 
         ds = opt.ds
         cos_max = math.cos(opt.max_tangent_angle)
@@ -276,7 +295,7 @@ class _Run:
                         f"corrector failed at ds_min={opt.ds_min:.3g} after {self.n_steps} steps, "
                         f"last point p={cur.p:.10g}: {why}" + self._where(cur))
                 ds = max(ds * opt.shrink_factor, opt.ds_min)
-            u_new, p_new, t_new, iters = trial
+            u_new, p_new, t_new, iters, derivs = trial
             # --- parameter bounds
             hit = None
             if p_new > prob.p_max or p_new < prob.p_min:
@@ -286,21 +305,25 @@ class _Run:
                     return "bound", f"reached {name}={bound:.10g} after {self.n_steps} steps"
                 lam = (bound - cur.p) / (p_new - cur.p)
                 guess = cur.u + lam * (u_new - cur.u)
-                res = self._count(newton_fixed_parameter(prob, guess, bound, tol=opt.newton_tol,
-                                                         max_iter=opt.newton_max_iter))
+                chord = (cur.derivs[0], None) if cur.derivs is not None else None
+                res = self._count(newton_fixed_parameter(prob, guess, bound,
+                                                         **self._newton_options(chord)))
                 if not res.converged:
                     return "bound", (f"step crossed {name}={bound:.10g} but the point on the "
                                      f"bound did not converge ({res.reason}); last point "
                                      f"p={cur.p:.10g}")
                 try:
-                    t_new = self._tangent(res.u, bound, cur.tangent)
+                    t_new, derivs = self._tangent(res.u, bound, cur.tangent)
                 except Exception as exc:
                     return "error", f"tangent on the bound failed: {type(exc).__name__}: {exc}"
                 u_new, p_new, iters, hit = res.u, bound, res.iterations, name
             step = weighted_norm(np.concatenate([u_new, [p_new]]) - cur.x, self.w)
-            new = self._make_point(u_new, p_new, t_new, iters, step)
+            new = self._make_point(u_new, p_new, t_new, iters, step, derivs)
             self._detect(cur, new, len(self.points) - 1)
             self.points.append(new)
+            if len(self.points) >= 3 and self.points[-3].derivs is not None:
+                # only the last points' derivatives can serve as chord Jacobians
+                self.points[-3] = dataclasses.replace(self.points[-3], derivs=None)
             self.n_steps += 1
             if self.progress is not None:
                 try:
@@ -324,19 +347,18 @@ class _Run:
         opt = self.opt
         pred = cur.x + ds * d
         res = self._count(newton_bordered(self.problem, pred[:-1], pred[-1], cur.u, cur.p, d, ds,
-                                          theta=opt.theta, tol=opt.newton_tol,
-                                          max_iter=opt.newton_max_iter))
+                                          theta=opt.theta, **self._newton_options(cur.derivs)))
         if not res.converged:
             return None, f"Newton {res.reason} (ds={ds:.3g})"
         try:
-            t_new = self._tangent(res.u, res.p, cur.tangent)
+            t_new, derivs = self._tangent(res.u, res.p, cur.tangent)
         except Exception as exc:
             return None, f"tangent failed: {type(exc).__name__}: {exc}"
         cos = weighted_dot(t_new, cur.tangent, self.w)
         if cos < cos_max and ds > opt.ds_min * (1.0 + 1e-12):
             angle = math.acos(max(-1.0, min(1.0, cos)))
             return None, f"tangent turned by {angle:.3g} rad > max_tangent_angle (ds={ds:.3g})"
-        return (res.u, res.p, t_new, res.iterations), ""
+        return (res.u, res.p, t_new, res.iterations, derivs), ""
 
     def _closed_loop(self, cur: _Point, new: _Point) -> bool:
         """The last chord passed (within 10 % of its length) through the start point."""
@@ -371,8 +393,9 @@ class _Run:
                 if math.isfinite(a) and math.isfinite(b) and (a > 0) != (b > 0):
                     events.append((name, i))
         found = []
+        shared: list[_Point] = []     # probes of test-function searches on this chord
         for kind, i in events:
-            sp = self._locate(left, right, index, kind, i)
+            sp = self._locate(left, right, index, kind, i, shared)
             if sp is not None:
                 found.append(sp)
         found.sort(key=lambda sp: sp.data.get("s", 0.0))
@@ -393,33 +416,57 @@ class _Run:
             return point.counts is not None and point.counts[kind] != left.counts[kind]
         return (point.tests[i] > 0) != (left.tests[i] > 0)
 
-    def _locate(self, left: _Point, right: _Point, index: int, kind: str, i: int):
+    def _start_bracket(self, left: _Point, right: _Point, s_right: float, kind: str, i: int,
+                       shared: list) -> tuple[Probe, Probe]:
+        """Initial bracket: the ends of the step, or for a test function the narrowest
+        bracket among the probes already corrected on this chord (simultaneous events,
+        e.g. the same mesh event on symmetric planets, then cost no new probes)."""
+        a = Probe(0.0, left.p, self._value(left, kind, i), False, left)
+        b = Probe(s_right, right.p, self._value(right, kind, i), True, right)
+        if i < 0 or not shared:
+            return a, b
+        probes = sorted([a, b] + [Probe(pt.ds, pt.p, self._value(pt, kind, i),
+                                        self._side(left, pt, kind, i), pt) for pt in shared],
+                        key=lambda q: q.s)
+        pairs = [(q, r) for q, r in zip(probes[:-1], probes[1:]) if not q.right and r.right]
+        return min(pairs, key=lambda qr: qr[1].s - qr[0].s) if pairs else (a, b)
+
+    def _locate(self, left: _Point, right: _Point, index: int, kind: str, i: int,
+                shared: list):
         opt, prob = self.opt, self.problem
         chord = right.x - left.x
         s_right = weighted_norm(chord, self.w)
         d = chord / s_right
-        a0 = Probe(0.0, left.p, self._value(left, kind, i), False, left)
-        b0 = Probe(s_right, right.p, self._value(right, kind, i), True, right)
+        a0, b0 = self._start_bracket(left, right, s_right, kind, i, shared)
         need_monitor = kind != "fold"
+        test_kind = i >= 0
 
         def probe(s: float, a: Probe, b: Probe) -> Probe | None:
             lam = (s - a.s) / (b.s - a.s)
             guess = a.payload.x + lam * (b.payload.x - a.payload.x)
+            # chord Jacobian: that of the nearer bracket end that has one
+            ends = (a.payload, b.payload) if s - a.s <= b.s - s else (b.payload, a.payload)
+            derivs = next((q.derivs for q in ends if q.derivs is not None), left.derivs)
             res = self._count(newton_bordered(prob, guess[:-1], guess[-1], left.u, left.p, d, s,
-                                              theta=opt.theta, tol=opt.newton_tol,
-                                              max_iter=opt.newton_max_iter))
+                                              theta=opt.theta, **self._newton_options(derivs)))
             if not res.converged:
                 return None
             tangent = None
+            derivs = None
             if kind == "fold":
                 try:
-                    tangent = self._tangent(res.u, res.p, left.tangent)
+                    tangent, derivs = self._tangent(res.u, res.p, left.tangent)
                 except Exception:
                     return None
             if need_monitor:
-                point = self._make_point(res.u, res.p, tangent, res.iterations, s)
+                point = self._make_point(res.u, res.p, tangent, res.iterations, s, derivs,
+                                         probe=test_kind)
             else:
-                point = _Point(u=res.u, p=res.p, tangent=tangent, newton_iterations=res.iterations)
+                point = _Point(u=res.u, p=res.p, tangent=tangent, newton_iterations=res.iterations,
+                               ds=s, derivs=derivs)
+            # (a probe's ds holds its chord coordinate s: _start_bracket reads it)
+            if test_kind:
+                shared.append(point)
             return Probe(s, res.p, self._value(point, kind, i), self._side(left, point, kind, i),
                          point)
 
@@ -432,6 +479,11 @@ class _Run:
         else:
             a, b, located, iterations, best = a0, b0, False, 0, b0
         point: _Point = best.payload
+        if test_kind and prob.probe_monitor is not None and point is not left \
+                and point is not right:
+            # the probes carried the cheaper monitor: the located point gets the full one
+            point = self._make_point(point.u, point.p, point.tangent, point.newton_iterations,
+                                     point.ds, point.derivs)
         data: dict = {"s": float(best.s), "locate_iterations": int(iterations)}
         if kind in MULTIPLIER_KINDS and i < 0:
             if a.payload.counts["unstable"] == b.payload.counts["unstable"]:

@@ -37,7 +37,7 @@ import numpy as np
 
 from .problem import ContinuationProblem, EvaluationCounter
 
-__all__ = ["NewtonResult", "arclength_weights", "weighted_dot", "weighted_norm",
+__all__ = ["NewtonResult", "JACOBIAN_UPDATES", "arclength_weights", "weighted_dot", "weighted_norm",
            "newton_fixed_parameter", "newton_bordered"]
 
 
@@ -95,14 +95,52 @@ def weighted_norm(x: np.ndarray, weights: np.ndarray) -> float:
     return float(np.sqrt(np.sum(weights * x * x)))
 
 
+JACOBIAN_UPDATES = ("newton", "chord", "broyden")
+"""How the correctors treat the Jacobian between iterations (see :func:`newton_bordered`)."""
+
+
+def _step_matrix(problem, u, p, counter, border):
+    """Fresh (n or n+1 square) matrix of the Newton step at (u, p), and (F_u, F_p)."""
+    n = u.size
+    jac = problem.evaluate_jacobian(u, p, counter)
+    fp = problem.evaluate_dfdp(u, p, counter) if border is not None else None
+    return _assemble(jac, fp, border, n), (jac, fp)
+
+
+def _assemble(jac, fp, border, n):
+    if border is None:
+        return np.array(jac, dtype=float, copy=True)
+    mat = np.empty((n + 1, n + 1))
+    mat[:n, :n] = jac
+    mat[:n, n] = fp
+    mat[n, :] = border[0]
+    return mat
+
+
 def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, max_iter: int,
-            border: tuple[np.ndarray, np.ndarray, float] | None) -> NewtonResult:
-    """Shared Newton loop; ``border = (row, x_ref, ds)`` adds N = row.(x - x_ref) - ds."""
+            border: tuple[np.ndarray, np.ndarray, float] | None, update: str = "newton",
+            derivatives: tuple | None = None, refresh_ratio: float = 0.5) -> NewtonResult:
+    """Shared Newton loop; ``border = (row, x_ref, ds)`` adds N = row.(x - x_ref) - ds.
+
+    ``update``: ``"newton"`` evaluates the derivatives at every iterate;
+    ``"chord"`` keeps the matrix of the first evaluation (``derivatives`` =
+    (F_u, F_p) from a nearby point, e.g. the previous branch point, if given);
+    ``"broyden"`` updates the state rows of that matrix by Broyden's rank-one
+    formula after every step. Both refresh the derivatives at the current
+    iterate when the residual contracts by less than ``refresh_ratio`` or grows.
+    """
     counter = EvaluationCounter()
     u = np.array(u, dtype=float, copy=True)
     p = float(p)
     n = u.size
     norms: list[float] = []
+    mat = None
+    used_fresh = False       # the last step was taken with derivatives at its start
+    prev = None              # (residual, step) of the last step, for Broyden
+    if update != "newton" and derivatives is not None:
+        jac0, fp0 = derivatives
+        if border is None or fp0 is not None:
+            mat = _assemble(jac0, fp0, border, n)
 
     def result(converged: bool, it: int, norm: float, reason: str) -> NewtonResult:
         return NewtonResult(u=u, p=p, converged=converged, iterations=it, residual_norm=norm,
@@ -129,23 +167,25 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
         if it == max_iter:
             return result(False, it, norm, f"no convergence in {max_iter} iterations "
                                            f"(residual {norm:.3e} > tol {tol:.1e})")
-        if len(norms) >= 3 and norms[-1] > norms[-2] > norms[-3]:
+        if len(norms) >= 3 and norms[-1] > norms[-2] > norms[-3] and used_fresh:
             return result(False, it, norm, f"diverging (residual grew twice, {norm:.3e})")
-        try:
-            jac = problem.evaluate_jacobian(u, p, counter)
-            if border is not None:
-                fp = problem.evaluate_dfdp(u, p, counter)
-        except Exception as exc:
-            return result(False, it, norm,
-                          f"derivative raised {type(exc).__name__}: {exc} at p={p:.10g}")
-        if border is not None:
-            mat = np.empty((n + 1, n + 1))
-            mat[:n, :n] = jac
-            mat[:n, n] = fp
-            mat[n, :] = row
-            rhs = -np.concatenate([res, [arc]])
+        slow = len(norms) >= 2 and norms[-1] > refresh_ratio * norms[-2]
+        if update == "newton" or mat is None or slow:
+            try:
+                mat, _ = _step_matrix(problem, u, p, counter, border)
+            except Exception as exc:
+                return result(False, it, norm,
+                              f"derivative raised {type(exc).__name__}: {exc} at p={p:.10g}")
+            used_fresh = True
         else:
-            mat, rhs = jac, -res
+            if update == "broyden" and prev is not None:
+                # good Broyden on the rows of F: A += (dF - A dx) dx^T / (dx^T dx)
+                res_old, step = prev
+                denom = float(step @ step)
+                if denom > 0.0:
+                    mat[:n, :] += np.outer(res - res_old - mat[:n, :] @ step, step / denom)
+            used_fresh = False
+        rhs = -np.concatenate([res, [arc]]) if border is not None else -res
         if not np.all(np.isfinite(mat)):
             return result(False, it, norm, f"non-finite Jacobian at p={p:.10g}")
         try:
@@ -154,6 +194,7 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
             return result(False, it, norm, f"singular Jacobian at p={p:.10g}")
         if not np.all(np.isfinite(delta)):
             return result(False, it, norm, f"non-finite Newton step at p={p:.10g}")
+        prev = (res, delta)
         u = u + delta[:n]
         if border is not None:
             p = p + float(delta[n])
@@ -161,7 +202,9 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
 
 
 def newton_fixed_parameter(problem: ContinuationProblem, u_guess: np.ndarray, p: float, *,
-                           tol: float = 1e-10, max_iter: int = 10) -> NewtonResult:
+                           tol: float = 1e-10, max_iter: int = 10, update: str = "newton",
+                           derivatives: tuple | None = None,
+                           refresh_ratio: float = 0.5) -> NewtonResult:
     """Solve F(u, p) = 0 for u at fixed p (Newton on F_u du = -F).
 
     Parameters
@@ -171,18 +214,24 @@ def newton_fixed_parameter(problem: ContinuationProblem, u_guess: np.ndarray, p:
     p : float
     tol, max_iter : float, int
         Tolerance on |F|_inf and maximum number of updates.
+    update, derivatives, refresh_ratio :
+        Jacobian reuse, as for :func:`newton_bordered` (``derivatives`` =
+        (F_u, None) here).
 
     Returns
     -------
     NewtonResult
         Never raises; see ``converged`` and ``reason``.
     """
-    return _newton(problem, np.asarray(u_guess, dtype=float), float(p), tol, max_iter, None)
+    return _newton(problem, np.asarray(u_guess, dtype=float), float(p), tol, max_iter, None,
+                   _check_update(update), derivatives, refresh_ratio)
 
 
 def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: float,
                     u_ref: np.ndarray, p_ref: float, direction: np.ndarray, ds: float, *,
-                    theta: float, tol: float = 1e-10, max_iter: int = 10) -> NewtonResult:
+                    theta: float, tol: float = 1e-10, max_iter: int = 10,
+                    update: str = "newton", derivatives: tuple | None = None,
+                    refresh_ratio: float = 0.5) -> NewtonResult:
     """Pseudo-arclength corrector: solve F = 0, <t, x - x_ref>_theta = ds.
 
     Parameters
@@ -200,6 +249,22 @@ def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: 
     theta : float
         State/parameter weight of the inner product.
     tol, max_iter : float, int
+    update : {"newton", "chord", "broyden"}
+        ``"newton"``: fresh F_u and F_p at every iterate (quadratic
+        convergence). ``"chord"``: the step matrix is assembled once, from
+        ``derivatives`` = (F_u, F_p) of a nearby point when given (e.g. the
+        reference point, where the branch tangent needed them anyway), else at
+        the first iterate, and reused; ``"broyden"``: the same with Broyden's
+        rank-one update :math:`A \\leftarrow A + (\\Delta F - A \\Delta x)\\,
+        \\Delta x^T / \\Delta x^T \\Delta x` of its F rows after every step
+        (superlinear). Both evaluate fresh derivatives at the current iterate
+        when the residual norm falls by less than a factor ``refresh_ratio``
+        (or grows), so they are never worse than a few Newton steps; they
+        converge to the same solution (the tolerance is on the residual).
+        Reuse pays when a residual costs much less than the derivatives (a
+        flow map without its monodromy).
+    derivatives : (F_u, F_p), optional
+    refresh_ratio : float in (0, 1)
 
     Returns
     -------
@@ -211,4 +276,11 @@ def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: 
     weights = arclength_weights(u_ref.size, theta)
     x_ref = np.concatenate([u_ref, [float(p_ref)]])
     border = (weights * direction, x_ref, float(ds))
-    return _newton(problem, np.asarray(u_guess, dtype=float), float(p_guess), tol, max_iter, border)
+    return _newton(problem, np.asarray(u_guess, dtype=float), float(p_guess), tol, max_iter, border,
+                   _check_update(update), derivatives, refresh_ratio)
+
+
+def _check_update(update: str) -> str:
+    if update not in JACOBIAN_UPDATES:
+        raise ValueError(f"update: must be one of {JACOBIAN_UPDATES}, got {update!r}")
+    return update

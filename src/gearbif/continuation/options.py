@@ -63,6 +63,17 @@ class ContinuationOptions:
         Convergence when max(|F|_inf, |N|) <= newton_tol (N: arclength equation).
     newton_max_iter : int
         Newton iterations per corrector call.
+    jacobian_update : {"newton", "chord", "broyden"}
+        How the correctors treat the derivatives between iterations
+        (:func:`~gearbif.continuation.newton.newton_bordered`): ``"newton"``
+        evaluates F_u and F_p at every iterate; ``"chord"`` and ``"broyden"``
+        start from those of the previous branch point (evaluated there for
+        its tangent) and reuse them (Broyden: with rank-one updates),
+        refreshing them at the iterate when the residual contracts by less
+        than ``refresh_ratio``. Every accepted point still gets fresh
+        derivatives for its tangent, so folds and multipliers are unchanged.
+    refresh_ratio : float
+        Contraction factor below which a reused Jacobian is kept, in (0, 1).
     target_newton_iterations : int
         Target k* of the step adaptation.
     grow_factor, shrink_factor : float
@@ -108,6 +119,8 @@ class ContinuationOptions:
     predictor: str = "tangent"
     newton_tol: float = 1e-10
     newton_max_iter: int = 10
+    jacobian_update: str = "newton"
+    refresh_ratio: float = 0.5
     target_newton_iterations: int = 4
     grow_factor: float = 1.5
     shrink_factor: float = 0.5
@@ -145,6 +158,11 @@ class ContinuationOptions:
             raise ValueError(f"direction: must be +1 or -1, got {self.direction!r}")
         if not (isinstance(self.theta, (int, float)) and 0.0 < self.theta < 1.0):
             raise ValueError(f"theta: must be in (0, 1), got {self.theta!r}")
+        if self.jacobian_update not in ("newton", "chord", "broyden"):
+            raise ValueError(f"jacobian_update: must be 'newton', 'chord' or 'broyden', got "
+                             f"{self.jacobian_update!r}")
+        if not (isinstance(self.refresh_ratio, (int, float)) and 0.0 < self.refresh_ratio < 1.0):
+            raise ValueError(f"refresh_ratio: must be in (0, 1), got {self.refresh_ratio!r}")
         if self.predictor not in ("tangent", "secant"):
             raise ValueError(f"predictor: must be 'tangent' or 'secant', got {self.predictor!r}")
         if not (isinstance(self.grow_factor, (int, float)) and self.grow_factor >= 1.0):

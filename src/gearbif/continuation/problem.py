@@ -62,6 +62,12 @@ class EvaluationCounter:
         self.monitor += int(n_monitor)
 
 
+def _monitor_dict(raw: Any, name: str) -> dict[str, np.ndarray]:
+    if not isinstance(raw, Mapping):
+        raise TypeError(f"{name} returned {type(raw).__name__}, expected a dict")
+    return {str(k): np.asarray(v) for k, v in raw.items()}
+
+
 def _check_callable(name: str, value: Any, required: bool) -> None:
     if value is None and not required:
         return
@@ -95,6 +101,11 @@ class ContinuationProblem:
         there is no monitor), so margins computed by the monitor can be reused.
     test_names : tuple of str
         One name per test function (required when ``test_functions`` is given).
+    probe_monitor : callable ``(u, p) -> dict``, optional
+        A cheaper monitor for the probes that locate a sign change of a test
+        function: it must hold what ``test_functions`` reads. The located
+        point then gets the full ``monitor`` once. Without it every probe
+        evaluates ``monitor``.
     describe : callable ``(u, p) -> str``, optional
         Human-readable description of the solution (what the orbit was doing),
         appended to stop reasons.
@@ -112,6 +123,7 @@ class ContinuationProblem:
     monitor: Callable[[np.ndarray, float], Mapping[str, Any]] | None = None
     test_functions: Callable[[np.ndarray, float, Mapping[str, Any]], np.ndarray] | None = None
     test_names: tuple[str, ...] = ()
+    probe_monitor: Callable[[np.ndarray, float], Mapping[str, Any]] | None = None
     describe: Callable[[np.ndarray, float], str] | None = None
     p_min: float = -math.inf
     p_max: float = math.inf
@@ -124,6 +136,7 @@ class ContinuationProblem:
         _check_callable("dfdp", self.dfdp, False)
         _check_callable("monitor", self.monitor, False)
         _check_callable("test_functions", self.test_functions, False)
+        _check_callable("probe_monitor", self.probe_monitor, False)
         _check_callable("describe", self.describe, False)
         names = tuple(self.test_names)
         if not all(isinstance(s, str) and s for s in names):
@@ -199,10 +212,16 @@ class ContinuationProblem:
             return {}
         if counter is not None:
             counter.monitor += 1
-        raw = self.monitor(u, p)
-        if not isinstance(raw, Mapping):
-            raise TypeError(f"monitor returned {type(raw).__name__}, expected a dict")
-        return {str(k): np.asarray(v) for k, v in raw.items()}
+        return _monitor_dict(self.monitor(u, p), "monitor")
+
+    def evaluate_probe_monitor(self, u: np.ndarray, p: float,
+                               counter: EvaluationCounter | None = None) -> dict[str, np.ndarray]:
+        """``probe_monitor`` if given, else the full monitor."""
+        if self.probe_monitor is None:
+            return self.evaluate_monitor(u, p, counter)
+        if counter is not None:
+            counter.monitor += 1
+        return _monitor_dict(self.probe_monitor(u, p), "probe_monitor")
 
     def evaluate_test_functions(self, u: np.ndarray, p: float,
                                 info: Mapping[str, Any]) -> np.ndarray:

@@ -19,6 +19,11 @@ from numba import njit
 # (kernels.gear_integrate); the wrapper's cache holds the whole code.
 template = njit(cache=False)
 
+# Templates that only other kernels call (never Python) skip the CPython and
+# cfunc wrappers: each wrapper is compiled and code-generated again at every
+# level of the call tree that links it, seconds of a cold start for nothing.
+internal = njit(cache=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
 # status codes (negative: failure)
 STATUS_OK = 0
 STATUS_TERMINAL_EVENT = 1

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dc
 
-from .codes import C_NFEV, template
+from .codes import C_NFEV, internal
 from .stages import combo, scaled_error_sumsq
 
 N_STAGES = 12                       # stages of the step; stage 12 = FSAL f(t+h, y_new)
@@ -51,7 +51,7 @@ def error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     return abs(h) * s5 / np.sqrt((s5 + 0.01 * s3) * count)
 
 
-@template
+@internal
 def dense_coeffs(rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters):
     """Three extra stages, then the order-7 polynomial: F[0] = y, F[1..7] (dop853.f's rcont)."""
     n = y.shape[0]

@@ -33,7 +33,7 @@ saltation matrix
 import numpy as np
 from numba import njit
 
-from .codes import C_NEVAL_EVENTS, template
+from .codes import C_NEVAL_EVENTS, internal
 from .stages import dense_eval
 
 N_SAMPLES = 8          # dense-output samples per step when a root or a minimum is searched
@@ -41,7 +41,7 @@ RATE_EPS = 1e-3        # finite-difference step of the event rates, in units of 
 _GOLD = 0.3819660112501051
 
 
-@template
+@internal
 def event_rates(events, args, mode, t, y, f, dt, ytmp, g, gtmp, rates, counters):
     """rates[i] = dh_i/dt at (t, y) along f, by a forward difference over dt (all events at once)."""
     n = y.shape[0]
@@ -105,7 +105,7 @@ def dip_suspected(g0, g1, r0, r1, h):
     return v <= abs(da) + abs(dc) + abs(c - a)
 
 
-@template
+@internal
 def _event_at(events, args, mode, F, rows, t, h, theta, i, ytmp, gtmp, counters):
     dense_eval(F, rows, theta, ytmp)
     events(t + theta * h, ytmp, mode, args, gtmp)
@@ -113,7 +113,7 @@ def _event_at(events, args, mode, F, rows, t, h, theta, i, ytmp, gtmp, counters)
     return gtmp[i]
 
 
-@template
+@internal
 def locate_root(events, args, mode, F, rows, t, h, i, a, b, fa, fb, ytmp, gtmp, ttol, counters):
     """Root of event i on the dense output in the bracket theta in [a, b] (fa fb < 0).
 
@@ -156,7 +156,7 @@ def locate_root(events, args, mode, F, rows, t, h, i, a, b, fa, fb, ytmp, gtmp, 
     return b
 
 
-@template
+@internal
 def first_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, ytmp, gtmp, ttol, counters):
     """First root in (0, 1] of event i that changes sign over the step (g_lo g_hi < 0).
 
@@ -176,7 +176,7 @@ def first_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, ytmp, gtmp, tto
                        ytmp, gtmp, ttol, counters)
 
 
-@template
+@internal
 def interior_minimum(events, args, mode, F, rows, t, h, i, sgn, g_lo, g_hi, theta_guess,
                      ytmp, gtmp, counters):
     """Interior minimum of sgn * h_i over the step on the dense output.
@@ -241,7 +241,7 @@ def interior_minimum(events, args, mode, F, rows, t, h, i, sgn, g_lo, g_hi, thet
     return tb, vb
 
 
-@template
+@internal
 def return_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, r_lo, r_hi, ytmp, gtmp, ttol,
                 counters):
     """Root of the return crossing of an event that fired at the start of the step.
@@ -264,7 +264,7 @@ def return_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, r_lo, r_hi, yt
                        ttol, counters)
 
 
-@template
+@internal
 def event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad):
     """Uncertainty of h_i implied by the state tolerances: sum_k |dh_i/dy_k| (atol_k + rtol |y_k|)."""
     n = y.shape[0]
@@ -275,7 +275,7 @@ def event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad):
     return tol
 
 
-@template
+@internal
 def apply_saltation(rhs, event_grad, args, i, t, y, mode_old, mode_new, V, fm, fp, grad, Vtmp):
     """V <- S V with the saltation matrix of event i; no-op for a continuous field."""
     n = y.shape[0]

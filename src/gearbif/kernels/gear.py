@@ -4,7 +4,8 @@ The model arrives as a :data:`GearArrays` named tuple prepared once by
 :func:`gearbif.model.gear_model.build_model`; ``args = (G, par, work)`` with
 ``par = [mesh frequency f_m (Hz), sun torque T (N m)]`` and ``work`` a scratch
 buffer of at least ``2 * max(H, He)`` floats owned by the caller (so that the
-kernels allocate nothing; one buffer per thread).
+kernels allocate nothing; one buffer per thread); :func:`gear_jvp` on m columns
+also uses ``work[2 max(H, He):]`` when it holds m more floats.
 
 Time is in mesh cycles, tau = f_m t, so the mesh period is 1. The state is
 ``y = [z, z']`` with ``z = q - q_ref`` (free coordinates, metres, rotations as
@@ -153,52 +154,77 @@ def gear_rhs(t, y, mode, args, out):
 
 @njit(cache=True, fastmath=FAST)
 def gear_jvp(t, y, mode, args, V, out):
-    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state)."""
+    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state).
+
+    J does not depend on y inside one contact state (the system is affine in
+    the state there):
+
+    .. math::
+        J V = \\begin{pmatrix} V_b \\\\ -\\frac{M^{-1}}{f_m^2}\\big[K_b V_a + f_m C V_b
+              + \\sum_{m \\in S} w_m (k_m(\\tau)\\, w_m^T V_a
+              + c_m f_m\\, w_m^T V_b)\\big] \\end{pmatrix},
+        \\qquad V = \\begin{pmatrix} V_a \\\\ V_b \\end{pmatrix},
+
+    S the meshes in contact. Every product runs along the rows of V (the
+    columns are the contiguous axis), so that many columns vectorise; the
+    mesh terms are rank-one row updates. A scratch row of m floats comes from
+    ``work[2 max(H, He):]`` when the caller's buffer is long enough
+    (:meth:`gearbif.model.gear_model.GearModel.args`), else it is allocated.
+    """
     G, par, work = args
-    has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
     f = par[0]
     n = G.minv.shape[0]
     ncol = V.shape[1]
     inv_f2 = 1.0 / (f * f)
-    # forces accumulate in out[n:, :] (no allocation)
+    if work.shape[0] >= 2 * nh + ncol:
+        row = work[2 * nh:2 * nh + ncol]
+    else:
+        row = np.empty(ncol)
     for i in range(n):
+        o = out[i]
+        vb = V[n + i]
         for q in range(ncol):
-            out[n + i, q] = 0.0
+            o[q] = vb[q]
+    # forces (without the factor -M^{-1} / f^2) accumulate in out[n:]
+    np.dot(G.c, V[n:], out[n:])
+    for i in range(n):
+        o = out[n + i]
+        for q in range(ncol):
+            o[q] *= f
         for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
             a = G.kb_val[p]
-            j = G.kb_col[p]
+            va = V[G.kb_col[p]]
             for q in range(ncol):
-                out[n + i, q] -= a * V[j, q]
-        for j in range(n):
-            cc = f * G.c[i, j]
-            if cc != 0.0:
-                for q in range(ncol):
-                    out[n + i, q] -= cc * V[n + j, q]
+                o[q] += a * va[q]
     for m in range(G.kbar.shape[0]):
-        contact = mode[m] != 0 or G.b[m] == 0.0
-        if not contact:
+        if not (mode[m] != 0 or G.b[m] == 0.0):
             continue
         k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
         cf = G.cswitch[m] * f
         for q in range(ncol):
-            s = 0.0
-            for j in range(6):
-                s += G.w[m, j] * V[G.idx[m, j], q]
-            s *= k
+            row[q] = 0.0
+        for j in range(6):
+            wk = k * G.w[m, j]
+            va = V[G.idx[m, j]]
+            for q in range(ncol):
+                row[q] += wk * va[q]
             if cf != 0.0:
-                sv = 0.0
-                for j in range(6):
-                    sv += G.w[m, j] * V[n + G.idx[m, j], q]
-                s += cf * sv
-            for j in range(6):
-                out[n + G.idx[m, j], q] -= s * G.w[m, j]
+                wc = cf * G.w[m, j]
+                vb = V[n + G.idx[m, j]]
+                for q in range(ncol):
+                    row[q] += wc * vb[q]
+        for j in range(6):
+            wj = G.w[m, j]
+            o = out[n + G.idx[m, j]]
+            for q in range(ncol):
+                o[q] += wj * row[q]
     for i in range(n):
-        sc = G.minv[i] * inv_f2
+        sc = -G.minv[i] * inv_f2
+        o = out[n + i]
         for q in range(ncol):
-            out[i, q] = V[n + i, q]
-            out[n + i, q] *= sc
+            o[q] *= sc
 
 
 @njit(cache=True)
@@ -298,6 +324,12 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
             force[p, m] = k * dead_zone(d, G.b[m], modes[p, m])
             stiff[p, m] = k
 
+
+@njit(cache=True)
+def gear_event_values(ts, ys, modes, args, out):
+    """Event functions (2 nm) at samples: ``out[p] = h(ts[p], ys[p])`` (see :func:`gear_events`)."""
+    for p in range(ts.shape[0]):
+        gear_events(ts[p], ys[p], modes[p], args, out[p])
 
 
 @njit(cache=True)

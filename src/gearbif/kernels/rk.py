@@ -49,10 +49,10 @@ from .codes import (C_NDIP, C_NEVAL_EVENTS, C_NEVENT, C_NFEV, C_NGRAZE, C_NJVP, 
                     C_NSTEP, METHOD_CODES, METHOD_DOP853, METHOD_DP5, N_COUNTERS,
                     STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_MAX_STEPS, STATUS_NONFINITE,
                     STATUS_OK, STATUS_STEP_TOO_SMALL, STATUS_TERMINAL_EVENT, StepControl,
-                    step_control, template)
+                    internal, step_control, template)
 from .events import (RATE_EPS, apply_saltation, cubic_min, dip_suspected, event_rates,
                      event_tolerance, first_root, interior_minimum, locate_root, return_root)
-from .stages import dense_eval, explicit_step
+from .stages import copy_into, copy_matrix, dense_eval, explicit_step
 
 __all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS", "METHOD_CODES",
            "METHOD_DP5", "METHOD_DOP853", "STATUS_OK", "STATUS_TERMINAL_EVENT",
@@ -72,7 +72,7 @@ def method_constants(method):
     return dop853.FSAL, dop853.DENSE_ROWS, dop853.ORDER, 1.0 / 3.0, 6.0
 
 
-@template
+@internal
 def _step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
           counters):
     if method == METHOD_DP5:
@@ -90,7 +90,7 @@ def _error(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     return dop853.error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol)
 
 
-@template
+@internal
 def _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters):
     if method == METHOD_DP5:
         dp5.dense_coeffs(t, y, ynew, h, K, F)
@@ -196,8 +196,8 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             if g_old[i] == 0.0:
                 g_old[i] = 1e-300
     while i_out < n_out and t_out[i_out] <= t0:
-        y_out[i_out, :] = y
-        mode_out[i_out, :] = mode
+        copy_into(y, y_out[i_out])
+        copy_into(mode, mode_out[i_out])
         i_out += 1
 
     span = t1 - t0
@@ -356,16 +356,16 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             while i_out < n_out and t_out[i_out] <= t_new:
                 th = min((t_out[i_out] - t) / h_taken, 1.0)
                 dense_eval(F, rows, th, ytmp)
-                y_out[i_out, :] = ytmp
-                mode_out[i_out, :] = mode
+                copy_into(ytmp, y_out[i_out])
+                copy_into(mode, mode_out[i_out])
                 i_out += 1
         # advance
         t = t_new
-        y[:] = ynew
-        K[0, :] = K[fsal, :]
+        copy_into(ynew, y)
+        copy_into(K[fsal], K[0])
         if with_var:
-            V[:, :] = Vnew
-            KV[0, :, :] = KV[fsal, :, :]
+            copy_matrix(Vnew, V)
+            copy_matrix(KV[fsal], KV[0])
         if nev > 0:
             if fired >= 0:
                 events(t, y, mode, args, g_new)
@@ -392,7 +392,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                         grazed[i] = True           # fired and back within tolerance: a graze
                         counters[C_NGRAZE] += 1
                     if with_var:
-                        mode_old[:] = mode
+                        copy_into(mode, mode_old)
                     on_event(i, 1 if rising else -1, t, y, mode, args)
                     g_new[i] = 1e-300 + abs(g_new[i]) if rising else -1e-300 - abs(g_new[i])
                     if n_log < max_log:
@@ -421,8 +421,8 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                 if with_var:
                     jvp(t, y, mode, args, V, KV[0])
                     counters[C_NJVP] += 1
-                g_old[:] = g_new
-                fired_last[:] = fire
+                copy_into(g_new, g_old)
+                copy_into(fire, fired_last)
                 event_rates(events, args, mode, t, y, K[0], RATE_EPS * h_taken, ytmp, g_old,
                             gtmp, r_old, counters)
                 if status == STATUS_EVENT_OVERFLOW:
@@ -431,8 +431,8 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                     status = STATUS_TERMINAL_EVENT
                     break
             else:
-                g_old[:] = g_new
-                r_old[:] = r_new
+                copy_into(g_new, g_old)
+                copy_into(r_new, r_old)
                 fired_last[:] = False
         # step-size update (PI controller)
         errc = max(err, 1e-10)
@@ -447,7 +447,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             h = min(max(h, h_taken) * min(fac, 1.0), hmax)
     # any remaining samples at t1 (round-off)
     while status >= 0 and i_out < n_out and t_out[i_out] <= t1 + eps_t:
-        y_out[i_out, :] = y
-        mode_out[i_out, :] = mode
+        copy_into(y, y_out[i_out])
+        copy_into(mode, mode_out[i_out])
         i_out += 1
     return t, y, status, n_log

@@ -15,7 +15,10 @@ step and one scaled error sum serve both as well, given the pair's tableau.
 
 from numba import njit
 
-from .codes import C_NFEV, C_NJVP, template
+from .codes import C_NFEV, C_NJVP, internal
+
+# reassociation lets LLVM vectorise the sums over stages (no NaN/inf assumptions)
+FAST = {"reassoc", "contract", "nsz"}
 
 
 @njit(cache=True)
@@ -33,22 +36,60 @@ def combo(y, h, K, s, a, out):
         out[i] = y[i] + h * out[i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def combo_mat(V, h, KV, s, a, out):
-    """out = V + h sum_{j<s} a[j] KV[j]."""
-    n, m = V.shape
-    for i in range(n):
-        for q in range(m):
-            out[i, q] = 0.0
-    for j in range(s):
-        c = a[j]
-        if c != 0.0:
-            for i in range(n):
-                for q in range(m):
-                    out[i, q] += c * KV[j, i, q]
-    for i in range(n):
-        for q in range(m):
-            out[i, q] = V[i, q] + h * out[i, q]
+    """out = V + sum_{j<s} (h a[j]) KV[j], two stages per pass over the flat arrays.
+
+    The matrices are C-contiguous (the variational matrix and its stages), so
+    they are read as flat vectors; pairing the stages halves the passes over
+    ``out``, which bound the cost for many columns.
+    """
+    nm = V.shape[0] * V.shape[1]
+    v = V.reshape(nm)
+    o = out.reshape(nm)
+    kv = KV.reshape(KV.shape[0], nm)
+    for i in range(nm):
+        o[i] = v[i]
+    j = 0
+    while j < s:
+        c1 = h * a[j]
+        if c1 == 0.0:
+            j += 1
+            continue
+        j2 = j + 1
+        while j2 < s and a[j2] == 0.0:
+            j2 += 1
+        r1 = kv[j]
+        if j2 < s:
+            c2 = h * a[j2]
+            r2 = kv[j2]
+            for i in range(nm):
+                o[i] += c1 * r1[i] + c2 * r2[i]
+        else:
+            for i in range(nm):
+                o[i] += c1 * r1[i]
+        j = j2 + 1
+
+
+@njit(cache=True)
+def copy_into(src, dst):
+    """dst[:] = src for 1-D arrays of equal length (no shape-checked slice assignment).
+
+    An array-to-slice assignment compiles numba's shape-mismatch error path
+    (string formatting), seconds of compile time per kernel for a copy.
+    """
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
+def copy_matrix(src, dst):
+    """dst[:, :] = src for C-contiguous 2-D arrays of equal shape."""
+    nm = src.shape[0] * src.shape[1]
+    s = src.reshape(nm)
+    d = dst.reshape(nm)
+    for i in range(nm):
+        d[i] = s[i]
 
 
 @njit(cache=True)
@@ -62,7 +103,7 @@ def dense_eval(F, rows, theta, out):
         out[i] = F[0, i] + theta * p
 
 
-@template
+@internal
 def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
                   counters, A, B, C, fsal):
     """One step of the explicit pair (A, B, C) from (t, y) with K[0] = f(t, y).

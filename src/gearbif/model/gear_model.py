@@ -203,7 +203,8 @@ class GearModel:
         par = self.par(mesh_frequency_hz, torque)
         arrays = self.at_torque(par[1]).arrays if self.torque_dependent else self.arrays
         nh = max(arrays.kc.shape[1], arrays.ec.shape[1], 1)
-        return (arrays, par, np.zeros(2 * nh))
+        # harmonics, then one row of a Jacobian product on up to 2n + 1 columns
+        return (arrays, par, np.zeros(2 * nh + 2 * self.n + 1))
 
     def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
                         name: str = "initial_state") -> np.ndarray:

@@ -31,7 +31,7 @@ from .flowmap import GearFlowMap
 from .shooting import PeriodicOrbit, ShootingOptions, find_periodic_orbit
 
 __all__ = ["gear_periodic_orbit", "orbit_samples", "OrbitSamples", "grazing_margins",
-           "GrazingMargins", "initial_guess"]
+           "GrazingMargins", "orbit_samples_and_margins", "initial_guess"]
 
 
 def _flow(model, args, y0, tau1, tau_out, rtol, atol, max_steps=100_000_000):
@@ -218,11 +218,20 @@ def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100, *,
     f, T, args = _orbit_args(model, orbit)
     rtol, atol = _tolerances(model, orbit)
     k = orbit.period_k
-    tau = np.arange(k * samples_per_period) / samples_per_period
+    tau = _grid(k, samples_per_period)
     fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
                _step_limit(max_steps))
+    return _samples(model, args, f, k, tau, fr.y_out, fr.mode_out, fr)
+
+
+def _grid(k: int, samples_per_period: int) -> np.ndarray:
+    return np.arange(k * samples_per_period) / samples_per_period
+
+
+def _samples(model, args, f, k, tau, y_out, mode_out, fr) -> OrbitSamples:
+    """OrbitSamples of the samples ``y_out`` at ``tau`` of the flow ``fr``."""
     count = computed_count(tau, fr.ok, fr.tau_end)
-    y_out, mode_out = mark_uncomputed(fr.y_out, fr.mode_out, count)
+    y_out, mode_out = mark_uncomputed(y_out, mode_out, count)
     q, v = model.from_kernel_state(y_out, f)
     defl, force = mesh_quantities(args, tau, y_out, mode_out, count)
     return OrbitSamples(t=tau / f, tau=tau, q=q, v=v, dof_names=model.dof_names,
@@ -274,8 +283,8 @@ class GrazingMargins(RunStatus):
 
 def _event_values(model, args, taus, ys, modes):
     out = np.empty((taus.size, 2 * model.n_mesh))
-    for i in range(taus.size):
-        gk.gear_events(float(taus[i]), ys[i], modes[i], args, out[i])
+    gk.gear_event_values(np.ascontiguousarray(taus, dtype=float), np.ascontiguousarray(ys),
+                         np.ascontiguousarray(modes, dtype=np.int64), args, out)
     return out
 
 
@@ -338,17 +347,57 @@ def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
     f, T, args = _orbit_args(model, orbit)
     rtol, atol = _tolerances(model, orbit)
     k = orbit.period_k
+    tau = _grid(k, samples_per_period)
+    max_steps = _step_limit(max_steps)
+    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
+               max_steps)
+    return _margins(model, orbit, args, f, tau, fr.y_out, fr.mode_out, fr, samples_per_period,
+                    refine_points, candidates, max_steps)
+
+
+def orbit_samples_and_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 64,
+                              margin_samples_per_period: int = 200, *,
+                              max_steps: int = 100_000_000) -> tuple[OrbitSamples, GrazingMargins]:
+    """:func:`orbit_samples` and :func:`grazing_margins` from one integration of the orbit.
+
+    The samples of both are taken from the dense output of one run at the
+    union of their grids (the steps do not depend on where output is
+    requested, so every sample equals that of the separate runs); the
+    margins' refinement is the second integration, as in :func:`grazing_margins`.
+    """
+    model = as_model(model)
+    for name, v in (("samples_per_period", samples_per_period),
+                    ("margin_samples_per_period", margin_samples_per_period)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+            raise CaseError(f"{name}: must be a positive integer, got {v!r}")
+    f, T, args = _orbit_args(model, orbit)
+    rtol, atol = _tolerances(model, orbit)
+    k = orbit.period_k
+    max_steps = _step_limit(max_steps)
+    tau_s, tau_m = _grid(k, samples_per_period), _grid(k, margin_samples_per_period)
+    tau = np.union1d(tau_s, tau_m)
+    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
+               max_steps)
+    i_s, i_m = np.searchsorted(tau, tau_s), np.searchsorted(tau, tau_m)
+    samples = _samples(model, args, f, k, tau_s, fr.y_out[i_s], fr.mode_out[i_s], fr)
+    margins = _margins(model, orbit, args, f, tau_m, fr.y_out[i_m], fr.mode_out[i_m], fr,
+                       margin_samples_per_period, 48, 3, max_steps)
+    return samples, margins
+
+
+def _margins(model, orbit, args, f, tau, y_out, mode_out, fr, samples_per_period, refine_points,
+             candidates, max_steps) -> GrazingMargins:
+    """Grazing margins from the first-pass samples ``y_out`` at ``tau`` of the flow ``fr``."""
+    rtol, atol = _tolerances(model, orbit)
+    k = orbit.period_k
     nm = model.n_mesh
     y0 = np.ascontiguousarray(orbit.x0, dtype=float)
-    tau = np.arange(k * samples_per_period) / samples_per_period
-    max_steps = _step_limit(max_steps)
-    fr = _flow(model, args, y0, k, tau, rtol, atol, max_steps)
     b = np.asarray(model.arrays.b, dtype=float)
     nan = np.full(nm, np.nan)
     if not fr.ok:
         return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(),
                               stopped_at(fr.message, fr.tau_end, f, k))
-    H = _event_values(model, args, tau, fr.y_out, fr.mode_out)
+    H = _event_values(model, args, tau, y_out, mode_out)
     dt = 1.0 / samples_per_period
     brackets = []          # (event j, fine tau array)
     for j in range(2 * nm):

@@ -14,6 +14,11 @@ with a backtracking (Armijo) line search on :math:`\\|F\\|`, converges
 quadratically near a hyperbolic orbit (no multiplier at +1) as long as the
 sequence of contact events does not change; a damped step
 (:math:`\\lambda_j < 1`) keeps it from jumping between branches far from it.
+A monodromy costs several plain periods (the variational matrix has 2n
+columns), so by default the matrix :math:`A_j \\approx M_j - I` is reused
+between iterates and updated by Broyden's rank-one formula (superlinear
+convergence, ``ShootingOptions.jacobian``), with a fresh monodromy when the
+residual stops contracting and always at the converged point.
 :class:`ShootingSystem` exposes F and F_x with a one-point cache, so that a
 continuation engine pays one flow evaluation for both.
 
@@ -72,6 +77,19 @@ class ShootingOptions:
         the neighbourhood of its start (continuation correctors).
     max_relaxations : int
         How many times the relaxation may be used in one solve.
+    jacobian : {"broyden", "chord", "newton"}
+        ``"newton"``: a monodromy at every iterate (quadratic convergence;
+        every trial point of the line search integrates it). ``"chord"``:
+        the monodromy of the first iterate is reused, the iterates and trial
+        points are plain periods; ``"broyden"`` (default): the same with
+        Broyden's rank-one update
+        :math:`A \\leftarrow A + (\\Delta F - A \\Delta x) \\Delta x^T / \\Delta x^T \\Delta x`
+        of A = M - I after every step (superlinear). Both take a fresh
+        monodromy when \\|F\\| falls by less than ``refresh_ratio`` in a step
+        or the line search fails, and always one at the converged point: the
+        multipliers are exact, the orbit is the same to ``tol``.
+    refresh_ratio : float
+        Contraction per step below which a reused Jacobian is kept, in (0, 1).
     """
 
     tol: float = 1e-9
@@ -83,6 +101,8 @@ class ShootingOptions:
     stability_tol: float = STABILITY_TOL
     relaxation_periods: int = 0
     max_relaxations: int = 3
+    jacobian: str = "broyden"
+    refresh_ratio: float = 0.5
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and 0 < self.tol < 1):
@@ -95,6 +115,11 @@ class ShootingOptions:
             raise ValueError(f"options.armijo: must be in (0, 1), got {self.armijo}")
         if not self.divergence_factor > 1:
             raise ValueError(f"options.divergence_factor: must exceed 1, got {self.divergence_factor}")
+        if self.jacobian not in ("broyden", "chord", "newton"):
+            raise ValueError(f"options.jacobian: must be 'broyden', 'chord' or 'newton', got "
+                             f"{self.jacobian!r}")
+        if not (isinstance(self.refresh_ratio, (int, float)) and 0 < self.refresh_ratio < 1):
+            raise ValueError(f"options.refresh_ratio: must be in (0, 1), got {self.refresh_ratio!r}")
         if not (0 <= self.stability_tol < 1):
             raise ValueError(f"options.stability_tol: must be in [0, 1), got {self.stability_tol}")
 
@@ -262,6 +287,12 @@ def _norm(v) -> float:
     return float(np.linalg.norm(v))
 
 
+def _refresh(sys: ShootingSystem, x, p, eye) -> np.ndarray:
+    """M - I from a fresh monodromy at x (raises nothing: NaN when the flow fails)."""
+    _, M, info = sys.evaluate(x, p, with_monodromy=True)
+    return M - eye if info.ok else np.full_like(eye, np.nan)
+
+
 def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
                         options: ShootingOptions | None = None) -> PeriodicOrbit:
     """Newton shooting for the periodic orbit through (near) x0 at parameter p.
@@ -302,11 +333,15 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
     def threshold(xv):
         return opts.tol * max(_norm(xv), scale)
 
+    reuse = opts.jacobian != "newton"
     F, M, info = sys.evaluate(x, p)
+    A = None if M is None else M - eye      # the Newton matrix; fresh: at the current x
+    fresh = True
     history = []
     status = None
     iterations = 0
     relaxations = 0
+    refreshes = 0
     if not info.ok:
         status = f"not converged: integrator failure ({info.message})"
     else:
@@ -320,13 +355,15 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
             if iterations >= opts.max_iter:
                 status = f"not converged: maximum iterations ({opts.max_iter}) reached"
                 break
-            A = M - eye
             try:
                 d = np.linalg.solve(A, -F)
             except np.linalg.LinAlgError:
-                status = "not converged: singular Jacobian M - I (a multiplier at +1)"
-                break
+                d = np.full(n, np.nan)
             if not np.all(np.isfinite(d)):
+                if not fresh:
+                    A, fresh = _refresh(sys, x, p, eye), True
+                    refreshes += 1
+                    continue
                 status = "not converged: singular Jacobian M - I (a multiplier at +1)"
                 break
             lam = 1.0
@@ -334,7 +371,7 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
             last_fail = None
             for _ in range(opts.max_halvings + 1):
                 xt = x + lam * d
-                Ft, Mt, it = sys.evaluate(xt, p)
+                Ft, Mt, it = sys.evaluate(xt, p, with_monodromy=not reuse)
                 if it.ok:
                     rt = _norm(Ft)
                     if not opts.line_search or rt <= (1.0 - opts.armijo * lam) * r \
@@ -346,6 +383,11 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
                     if not opts.line_search:
                         break
                 lam *= 0.5
+            if not accepted and not fresh:
+                # a reused Jacobian may be what failed: retry from x with a fresh one
+                A, fresh = _refresh(sys, x, p, eye), True
+                refreshes += 1
+                continue
             iterations += 1
             if not accepted and relaxations < opts.max_relaxations and opts.relaxation_periods > 0 \
                     and r > 1e3 * threshold(x):
@@ -370,14 +412,30 @@ def find_periodic_orbit(flowmap: FlowMap, x0, p: float,
                     status = "not converged: line search failed" + (
                         f" (integrator: {last_fail})" if last_fail is not None else "")
                 break
+            if Mt is not None:
+                A, fresh = Mt - eye, True
+            elif opts.jacobian == "broyden":
+                # good Broyden: A += (dF - A dx) dx^T / (dx^T dx)
+                dx = xt - x
+                A = A + np.outer(Ft - F - A @ dx, dx / float(dx @ dx))
+                fresh = False
+            else:
+                fresh = False
+            if reuse and rt > opts.refresh_ratio * r and rt > threshold(xt):
+                A, fresh = _refresh(sys, xt, p, eye), True      # slow: fresh monodromy
+                refreshes += 1
             x, F, M, info, r = xt, Ft, Mt, it, rt
             history.append(r)
             if not math.isfinite(r) or r > opts.divergence_factor * max(r0, threshold(x)):
                 status = "not converged: diverged"
                 break
+    if M is None and info.ok:
+        # the multipliers are those of the returned x0: a fresh monodromy there
+        F, M, info = sys.evaluate(x, p, with_monodromy=True)
     counters = flowmap.counters.since(before)
     counters["newton_seconds"] = time.perf_counter() - wall
     counters["relaxations"] = relaxations
+    counters["jacobian_refreshes"] = refreshes
     if M is not None and np.all(np.isfinite(M)):
         mu, vec = floquet(M)
         margin = stability_margin(mu, flowmap.autonomous)
