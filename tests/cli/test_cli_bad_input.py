@@ -262,9 +262,9 @@ def test_report_refuses_a_damaged_npz_result(cli, tmp_path):
 
 
 # --------------------------------------------------------------------------- classify
-def test_classify_needs_three_periods_and_a_known_coordinate(cli):
-    assert "--periods: must be an integer >= 3, got 2" in cli.refused(
-        "classify", CASE, "--mesh-frequency", "1800", "--periods", "2")
+def test_classify_needs_a_record_and_a_known_coordinate(cli):
+    assert "--record-periods: must be an integer >= 1, got 0" in cli.refused(
+        "classify", CASE, "--mesh-frequency", "1800", "--record-periods", "0")
     assert "--coordinate: unknown or locked coordinate 'nope'" in cli.refused(
         "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
 
@@ -310,8 +310,10 @@ def test_warnings_before_an_error_are_dropped_and_after_success_one_line(cli, mo
     ({"format": "gearbif.run", "files": {"sweep": 5}}, "field 'files.sweep' must be null or a string"),
     ({"format": "gearbif.run", "files": {"examples": [{"nofile": 1}]}},
      "field 'files.examples[0].file' is missing"),
-    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "classification": "x"}]}},
-     "field 'files.examples[0].classification' must be null or an object"),
+    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "verdict": "x"}]}},
+     "field 'files.examples[0].verdict' must be an object"),
+    ({"format": "gearbif.run", "files": {"examples": [{"file": "x.npz", "verdict": {"regime": 1}}]}},
+     "field 'files.examples[0].verdict.status' is missing"),
     ({"format": "gearbif.run", "timings": 5}, "field 'timings' must be an object"),
     ({"format": "gearbif.run", "notes": [1]}, "field 'notes[0]' must be a string"),
 ])

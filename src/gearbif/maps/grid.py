@@ -18,15 +18,16 @@ import math
 from dataclasses import dataclass
 
 from ..model.case import Case, CaseError
+from ..model.limits import check_torque
 from ..sweeps.sweep import format_bytes
 
 FREQUENCY_UNITS = ("hz", "rpm")
 MAX_MAP_POINTS = 200_000
 """Largest map (points, up and down sweeps counted): every finished point stays in memory."""
-POINT_MEMORY_BYTES = 16_000
-"""Memory of one loaded point record (measured: about 13 kB on the built-in cases)."""
-POINT_FILE_BYTES = 4_000
-"""Size of one point file (measured: 3.5-4 kB on the built-in cases)."""
+POINT_MEMORY_BYTES = 20_000
+"""Memory of one loaded point record (measured: about 18 kB on the built-in cases, verdict included)."""
+POINT_FILE_BYTES = 6_000
+"""Size of one point file (measured: 4-6 kB on the built-in cases, verdict included)."""
 
 
 def check_map_size(n_torques: int, n_frequencies: int, name: str = "grid") -> None:
@@ -173,6 +174,8 @@ class MapGrid:
         f_range = parse_range(spec, flag, positive=True)
         check_map_size(t_range[2], f_range[2], f"{flag} x --torque")
         tv = range_values(*t_range)
+        for t in tv:   # the model has no reverse drive: say so naming the flag
+            check_torque(t, "--torque")
         if rpm is not None:
             speeds = range_values(*f_range)
             freqs = tuple(mesh_frequency_from_rpm(s, case) for s in speeds)
