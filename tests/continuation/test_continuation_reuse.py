@@ -115,7 +115,8 @@ def test_simultaneous_test_events_share_probes_and_use_the_probe_monitor():
         calls["monitor"] += 1
         return {"value": u[0], "full": 1.0}
 
-    def probe_monitor(u, p):
+    def probe_monitor(u, p, need):
+        assert need == "test_functions"
         calls["probe"] += 1
         return {"value": u[0]}
 
@@ -159,3 +160,27 @@ def test_options_validation():
                         theta=0.5, update="secant")
     with pytest.raises(ValueError, match="probe_monitor"):
         ContinuationProblem(residual=f2, probe_monitor=3)
+
+
+def test_multiplier_event_probes_use_the_multiplier_probe_monitor():
+    """A real multiplier -(1/2 + p) through -1 at p = 1/2 (a period doubling): the probes ask
+    the probe monitor for the multipliers only, the located point gets the full monitor."""
+    needs = []
+
+    def monitor(u, p):
+        return {"multipliers": np.array([-(0.5 + p) + 0j]), "full": 1.0}
+
+    def probe_monitor(u, p, need):
+        needs.append(need)
+        return {"multipliers": np.array([-(0.5 + p) + 0j])}
+
+    prob = ContinuationProblem(residual=lambda u, p: np.array([u[0] - p]),
+                               jacobian=lambda u, p: np.array([[1.0]]),
+                               dfdp=lambda u, p: np.array([-1.0]), monitor=monitor,
+                               probe_monitor=probe_monitor, p_min=0.0, p_max=1.0)
+    br = continuation(prob, np.array([0.0]), 0.0,
+                      ContinuationOptions(ds=0.2, ds_max=0.2, locate_tol_p=1e-12))
+    pd = br.specials("period_doubling")
+    assert len(pd) == 1 and abs(pd[0].p - 0.5) < 1e-9
+    assert "full" in pd[0].data["monitor"]
+    assert needs and set(needs) == {"multipliers"}

@@ -274,12 +274,15 @@ class OrbitProblem:
             self._monitor_cache.popitem(last=False)
         return out
 
-    def probe_monitor(self, u, lam) -> dict:
-        """What the test functions need at a location probe (no multipliers: a plain flow)."""
+    def probe_monitor(self, u, lam, need: str) -> dict:
+        """What a location probe needs: the multipliers (``need == "multipliers"``), or what
+        the test functions read (``"test_functions"``: a plain flow, no monodromy)."""
         wall = time.perf_counter()
-        orbit = self.orbit(u, lam, with_multipliers=False)
         out = {"period": self.period_k}
-        self.extra_probe_monitor(u, lam, orbit, out)
+        if need == "multipliers":
+            out["multipliers"] = self.orbit(u, lam).multipliers
+        else:
+            self.extra_probe_monitor(u, lam, self.orbit(u, lam, with_multipliers=False), out)
         self.monitor_evaluations += 1
         self.monitor_seconds += time.perf_counter() - wall
         return out
@@ -320,7 +323,7 @@ class OrbitProblem:
         return ContinuationProblem(
             residual=self.residual, jacobian=self.jacobian, dfdp=self.dfdp, monitor=self.monitor,
             test_functions=self.test_functions if names else None, test_names=names,
-            probe_monitor=self.probe_monitor if names else None,
+            probe_monitor=self.probe_monitor,
             describe=self.describe, p_min=lo, p_max=hi, name=self.name)
 
     def finalize(self, branch: Branch) -> Branch:

@@ -129,6 +129,21 @@ def _tangent_and_derivatives(problem, u, p, theta, reference, counter):
     return z / weighted_norm(z, w), (jac, fp)
 
 
+def hermite_extrapolation(x0: np.ndarray, t0: np.ndarray, x1: np.ndarray, t1: np.ndarray,
+                          h: float, ds: float) -> np.ndarray:
+    """The cubic Hermite curve through (x0, t0) at s = -h and (x1, t1) at s = 0, at s = ds.
+
+    With sigma = 1 + s/h: x(s) = h00 x0 + h h10 t0 + h01 x1 + h h11 t1,
+    h00 = 2 sigma^3 - 3 sigma^2 + 1, h10 = sigma^3 - 2 sigma^2 + sigma,
+    h01 = -2 sigma^3 + 3 sigma^2, h11 = sigma^3 - sigma^2 (t: unit tangents in
+    arclength, h: the arclength between the points).
+    """
+    sg = 1.0 + ds / h
+    s2, s3 = sg * sg, sg * sg * sg
+    return ((2 * s3 - 3 * s2 + 1) * x0 + h * (s3 - 2 * s2 + sg) * t0
+            + (-2 * s3 + 3 * s2) * x1 + h * (s3 - s2) * t1)
+
+
 def continuation(problem: ContinuationProblem, u0: np.ndarray, p0: float,
                  options: ContinuationOptions | None = None, tangent: np.ndarray | None = None,
                  progress: ProgressCallback | None = None) -> Branch:
@@ -216,19 +231,23 @@ class _Run:
 
     def _make_point(self, u: np.ndarray, p: float, tangent: np.ndarray | None,
                     iterations: int, ds: float, derivs: tuple | None = None,
-                    probe: bool = False) -> _Point:
+                    probe: str = "") -> _Point:
         """Evaluate monitor and test functions at a corrected point.
 
-        ``probe``: the cheaper probe monitor (locating a test-function sign change).
+        ``probe``: ``"test_functions"`` or ``"multipliers"``, the cheaper probe monitor
+        of a location (no test functions are evaluated for "multipliers").
         """
-        evaluate = self.problem.evaluate_probe_monitor if probe else self.problem.evaluate_monitor
         try:
-            monitor = evaluate(u, p, self.counter)
+            if probe:
+                monitor = self.problem.evaluate_probe_monitor(u, p, probe, self.counter)
+            else:
+                monitor = self.problem.evaluate_monitor(u, p, self.counter)
         except Exception as exc:
             raise _CallbackError(
                 f"monitor raised {type(exc).__name__}: {exc} at p={p:.10g}") from exc
         try:
-            tests = self.problem.evaluate_test_functions(u, p, monitor)
+            tests = (np.full(len(self.problem.test_names), np.nan) if probe == "multipliers"
+                     else self.problem.evaluate_test_functions(u, p, monitor))
         except Exception as exc:
             raise _CallbackError(
                 f"test_functions raised {type(exc).__name__}: {exc} at p={p:.10g}") from exc
@@ -292,14 +311,19 @@ class _Run:
                         self._stop("max_steps", option="max_steps", value=opt.max_steps,
                                    state=state))
             cur = self.points[-1]
-            if opt.predictor == "secant" and len(self.points) >= 2:
-                chord = cur.x - self.points[-2].x
+            prev = self.points[-2] if len(self.points) >= 2 else None
+            if opt.predictor == "secant" and prev is not None:
+                chord = cur.x - prev.x
                 d = chord / weighted_norm(chord, self.w)
             else:
                 d = cur.tangent
             # --- predictor-corrector with step reduction
             while True:
-                trial, why = self._attempt(cur, d, ds, cos_max)
+                guess = None
+                if opt.predictor == "hermite" and prev is not None and cur.ds > 0.0:
+                    guess = hermite_extrapolation(prev.x, prev.tangent, cur.x, cur.tangent,
+                                                  cur.ds, ds)
+                trial, why = self._attempt(cur, d, ds, cos_max, guess)
                 if trial is not None:
                     break
                 self.n_rejected += 1
@@ -368,10 +392,14 @@ class _Run:
             elif iters > opt.target_newton_iterations:
                 ds = max(ds * opt.shrink_factor, opt.ds_min)
 
-    def _attempt(self, cur: _Point, d: np.ndarray, ds: float, cos_max: float):
-        """One predictor-corrector attempt: ((u, p, tangent, iterations), '') or (None, reason)."""
+    def _attempt(self, cur: _Point, d: np.ndarray, ds: float, cos_max: float,
+                 guess: np.ndarray | None = None):
+        """One predictor-corrector attempt: ((u, p, tangent, iterations), '') or (None, reason).
+
+        ``guess``: the corrector's start (default the predictor x + ds d).
+        """
         opt = self.opt
-        pred = cur.x + ds * d
+        pred = cur.x + ds * d if guess is None else guess
         res = self._count(newton_bordered(self.problem, pred[:-1], pred[-1], cur.u, cur.p, d, ds,
                                           theta=opt.theta, **self._newton_options(cur.derivs)))
         if not res.converged:
@@ -486,7 +514,7 @@ class _Run:
                     return None
             if need_monitor:
                 point = self._make_point(res.u, res.p, tangent, res.iterations, s, derivs,
-                                         probe=test_kind)
+                                         probe="test_functions" if test_kind else "multipliers")
             else:
                 point = _Point(u=res.u, p=res.p, tangent=tangent, newton_iterations=res.iterations,
                                ds=s, derivs=derivs)
@@ -505,7 +533,7 @@ class _Run:
         else:
             a, b, located, iterations, best = a0, b0, False, 0, b0
         point: _Point = best.payload
-        if test_kind and prob.probe_monitor is not None and point is not left \
+        if need_monitor and prob.probe_monitor is not None and point is not left \
                 and point is not right:
             # the probes carried the cheaper monitor: the located point gets the full one
             point = self._make_point(point.u, point.p, point.tangent, point.newton_iterations,

@@ -56,9 +56,14 @@ class ContinuationOptions:
         p-component at the start).
     theta : float
         Weight of the state against the parameter in the arclength norm, in (0, 1).
-    predictor : {"tangent", "secant"}
+    predictor : {"tangent", "secant", "hermite"}
         Tangent predictor (null vector of [F_u F_p], computed at every point
-        anyway for fold detection) or secant through the last two points.
+        anyway for fold detection), secant through the last two points, or the
+        cubic Hermite extrapolation through the last two points and their
+        tangents (error O(ds^3) instead of O(ds^2): fewer corrector
+        iterations; the corrector still solves on the hyperplane normal to
+        the tangent at distance ds, so the branch points are the tangent
+        predictor's).
     newton_tol : float
         Convergence when max(|F|_inf, |N|) <= newton_tol (N: arclength equation).
     newton_max_iter : int
@@ -163,8 +168,9 @@ class ContinuationOptions:
                              f"{self.jacobian_update!r}")
         if not (isinstance(self.refresh_ratio, (int, float)) and 0.0 < self.refresh_ratio < 1.0):
             raise ValueError(f"refresh_ratio: must be in (0, 1), got {self.refresh_ratio!r}")
-        if self.predictor not in ("tangent", "secant"):
-            raise ValueError(f"predictor: must be 'tangent' or 'secant', got {self.predictor!r}")
+        if self.predictor not in ("tangent", "secant", "hermite"):
+            raise ValueError(f"predictor: must be 'tangent', 'secant' or 'hermite', got "
+                             f"{self.predictor!r}")
         if not (isinstance(self.grow_factor, (int, float)) and self.grow_factor >= 1.0):
             raise ValueError(f"grow_factor: must be >= 1, got {self.grow_factor!r}")
         if not (isinstance(self.shrink_factor, (int, float)) and 0.0 < self.shrink_factor < 1.0):

@@ -101,11 +101,13 @@ class ContinuationProblem:
         there is no monitor), so margins computed by the monitor can be reused.
     test_names : tuple of str
         One name per test function (required when ``test_functions`` is given).
-    probe_monitor : callable ``(u, p) -> dict``, optional
-        A cheaper monitor for the probes that locate a sign change of a test
-        function: it must hold what ``test_functions`` reads. The located
-        point then gets the full ``monitor`` once. Without it every probe
-        evaluates ``monitor``.
+    probe_monitor : callable ``(u, p, need) -> dict``, optional
+        A cheaper monitor for the probes that locate a special point:
+        ``need == "test_functions"`` (a sign change of a test function) must
+        return what ``test_functions`` reads, ``need == "multipliers"`` (a
+        multiplier event) the key ``"multipliers"``. The located point then
+        gets the full ``monitor`` once. Without it every probe evaluates
+        ``monitor``.
     describe : callable ``(u, p) -> str``, optional
         Human-readable description of the solution (what the orbit was doing),
         appended to stop reasons.
@@ -123,7 +125,7 @@ class ContinuationProblem:
     monitor: Callable[[np.ndarray, float], Mapping[str, Any]] | None = None
     test_functions: Callable[[np.ndarray, float, Mapping[str, Any]], np.ndarray] | None = None
     test_names: tuple[str, ...] = ()
-    probe_monitor: Callable[[np.ndarray, float], Mapping[str, Any]] | None = None
+    probe_monitor: Callable[[np.ndarray, float, str], Mapping[str, Any]] | None = None
     describe: Callable[[np.ndarray, float], str] | None = None
     p_min: float = -math.inf
     p_max: float = math.inf
@@ -214,14 +216,14 @@ class ContinuationProblem:
             counter.monitor += 1
         return _monitor_dict(self.monitor(u, p), "monitor")
 
-    def evaluate_probe_monitor(self, u: np.ndarray, p: float,
+    def evaluate_probe_monitor(self, u: np.ndarray, p: float, need: str,
                                counter: EvaluationCounter | None = None) -> dict[str, np.ndarray]:
-        """``probe_monitor`` if given, else the full monitor."""
+        """``probe_monitor(u, p, need)`` if given, else the full monitor."""
         if self.probe_monitor is None:
             return self.evaluate_monitor(u, p, counter)
         if counter is not None:
             counter.monitor += 1
-        return _monitor_dict(self.probe_monitor(u, p), "probe_monitor")
+        return _monitor_dict(self.probe_monitor(u, p, need), "probe_monitor")
 
     def evaluate_test_functions(self, u: np.ndarray, p: float,
                                 info: Mapping[str, Any]) -> np.ndarray:
