@@ -10,6 +10,13 @@ margins) and its seconds; and per point the flows, monodromies and right-hand
 side evaluations. The plain-period and monodromy costs are also timed once
 at the start orbit, to split the flow seconds between the two.
 
+Each branch is traced twice in the same run: with the monodromy integrated
+together with the state at ``rtol`` (``monodromy_rtol=None``, the joint path
+that was the only one before) and with the split path (monodromy pass at
+``OrbitContinuationOptions().monodromy_rtol``). Printed: the speed-up, and
+the largest relative difference of the special points' locations (folds,
+grazings, ...: matched by kind, mesh and order) between the two.
+
 Usage::
 
     python benchmarks/bench_continuation.py [--quick] [--case NAME ...]
@@ -43,22 +50,41 @@ def best_time(fn, repeat: int = 3) -> float:
     return best
 
 
-def bench(name: str, quick: bool) -> dict:
+def bench(name: str, quick: bool, monodromy_rtol) -> dict:
     f_from, f_to, steps, quick_steps = RUNS[name]
     model = build_model(load_case(name))
-    opts = OrbitContinuationOptions(max_steps=quick_steps if quick else steps)
-    continue_orbits(model, f_from, f_to, options=OrbitContinuationOptions(max_steps=2))  # warm-up
+    opts = OrbitContinuationOptions(max_steps=quick_steps if quick else steps,
+                                    monodromy_rtol=monodromy_rtol)
+    continue_orbits(model, f_from, f_to, options=OrbitContinuationOptions(
+        max_steps=2, monodromy_rtol=monodromy_rtol))                        # warm-up
     br = continue_orbits(model, f_from, f_to, options=opts)
     c = br.counters
-    fm = GearFlowMap(model, 1, rtol=opts.rtol)
+    fm = GearFlowMap(model, 1, rtol=opts.rtol, monodromy_rtol=monodromy_rtol)
     x, f = br.states[0], br.mesh_frequency_hz[0]
     t_plain = best_time(lambda: fm(x, f, False))
-    t_mono = best_time(lambda: fm(x, f, True))
+    t_mono = best_time(lambda: (fm(x, f, False), fm(x, f, True)))   # the split path reuses
     n_mono = c["monodromy_evaluations"]
     n_plain = c["flow_evaluations"] - n_mono
     return {"case": name, "n": 2 * model.n, "range": (f_from, f_to), "points": len(br),
-            "status": br.status, "specials": len(br.special_points), "c": c,
-            "t_plain": t_plain, "t_mono": t_mono, "n_plain": n_plain, "n_mono": n_mono}
+            "status": br.status, "specials": br.special_points, "c": c,
+            "t_plain": t_plain, "t_mono": t_mono - t_plain, "n_plain": n_plain,
+            "n_mono": n_mono, "path": "joint" if monodromy_rtol is None else
+            f"split (monodromy_rtol {monodromy_rtol:g})"}
+
+
+def location_difference(a, b) -> tuple[float, int, int]:
+    """(largest relative difference of matched special points, matched, unmatched)."""
+    def keyed(points):
+        out, seen = {}, {}
+        for sp in points:
+            k = (sp.kind, sp.mesh, sp.side)
+            seen[k] = seen.get(k, 0) + 1
+            out[k + (seen[k],)] = sp.mesh_frequency_hz
+        return out
+    ka, kb = keyed(a), keyed(b)
+    common = set(ka) & set(kb)
+    worst = max((abs(ka[k] - kb[k]) / abs(ka[k]) for k in common), default=0.0)
+    return worst, len(common), len(set(ka) ^ set(kb))
 
 
 def report(r: dict) -> None:
@@ -67,14 +93,16 @@ def report(r: dict) -> None:
     flow, mon = c["flow_seconds"], c.get("monitor_seconds", 0.0)
     est_plain = r["n_plain"] * r["t_plain"]
     est_mono = r["n_mono"] * r["t_mono"]
-    print(f"{r['case']} (state {r['n']}), {r['range'][0]:g} -> {r['range'][1]:g} Hz: "
-          f"{m} points, {r['specials']} special points, status {r['status']}")
+    print(f"{r['case']} (state {r['n']}), {r['range'][0]:g} -> {r['range'][1]:g} Hz, "
+          f"{r['path']}: {m} points, {len(r['specials'])} special points, "
+          f"status {r['status']}")
     print(f"  wall {wall:.2f} s -> {m / wall:.2f} points/s "
           f"({c['continuation_steps']} steps, {c['continuation_rejected']} rejected)")
     print(f"  flow map {flow:.2f} s ({flow / wall:.0%}): {r['n_plain']} plain periods "
           f"({r['n_plain'] / m:.1f}/point, {r['t_plain'] * 1e3:.2f} ms each, ~{est_plain:.2f} s) "
           f"and {r['n_mono']} monodromies ({r['n_mono'] / m:.1f}/point, "
-          f"{r['t_mono'] * 1e3:.2f} ms each = {r['t_mono'] / r['t_plain']:.1f} plain periods, "
+          f"{r['t_mono'] * 1e3:.2f} ms each = {r['t_mono'] / r['t_plain']:.1f} plain periods "
+          f"beyond the residual's, "
           f"~{est_mono:.2f} s)")
     print(f"  monitor {mon:.2f} s ({mon / wall:.0%}): {c.get('monitor_evaluations', 0)} "
           f"evaluations (orbit samples for the RMS, grazing margins, eigenvalues); "
@@ -89,8 +117,19 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="short branches")
     ap.add_argument("--case", nargs="*", default=list(RUNS), choices=list(RUNS))
     args = ap.parse_args(argv)
+    fast = OrbitContinuationOptions().monodromy_rtol
     for name in args.case:
-        report(bench(name, args.quick))
+        joint = bench(name, args.quick, None)
+        report(joint)
+        split = bench(name, args.quick, fast)
+        report(split)
+        worst, matched, unmatched = location_difference(joint["specials"], split["specials"])
+        pj = joint["points"] / joint["c"]["seconds"]
+        ps = split["points"] / split["c"]["seconds"]
+        print(f"  => split / joint: {ps / pj:.2f}x points/s ({pj:.2f} -> {ps:.2f}); special "
+              f"points: {matched} matched, {unmatched} unmatched, largest relative location "
+              f"difference {worst:.1e}; monodromy fallbacks "
+              f"{split['c'].get('monodromy_fallbacks', 0)}\n")
     return 0
 
 

@@ -64,7 +64,10 @@ class OrbitContinuationOptions:
     monodromy of the previous point and integrate plain periods for the
     residuals, ``"newton"`` integrates the monodromy at every iterate. Every
     accepted point gets a fresh monodromy either way (its tangent and
-    multipliers).
+    multipliers). ``monodromy_rtol``: tolerance of the monodromy pass
+    (:class:`~gearbif.periodic.GearFlowMap`; residuals and orbit samples stay
+    at ``rtol``); None integrates the monodromy with the state at ``rtol``
+    (one joint pass: slower, kept selectable for comparison).
     """
 
     ds: float = 0.01
@@ -78,6 +81,8 @@ class OrbitContinuationOptions:
     grazing: bool = True
     theta: float = 0.5
     jacobian_update: str = "broyden"
+    monodromy_rtol: float | None = 1e-7
+    predictor: str = "tangent"
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -93,6 +98,14 @@ class OrbitContinuationOptions:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise CaseError(f"options.{name}: must be an integer >= 1, got {v!r}")
         check_rtol(self.rtol, "options.rtol")
+        if self.monodromy_rtol is not None:
+            check_rtol(self.monodromy_rtol, "options.monodromy_rtol")
+            if self.monodromy_rtol < self.rtol:
+                raise CaseError(f"options.monodromy_rtol: must be None or >= options.rtol "
+                                f"({self.rtol:g}), got {self.monodromy_rtol:g}")
+        if self.predictor not in ("tangent", "secant", "hermite"):
+            raise CaseError(f"options.predictor: must be 'tangent', 'secant' or 'hermite', "
+                            f"got {self.predictor!r}")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
         if self.jacobian_update not in ("newton", "chord", "broyden"):
@@ -104,7 +117,8 @@ class OrbitContinuationOptions:
                                    max_steps=self.max_steps, direction=direction,
                                    newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
                                    theta=self.theta, jacobian_update=self.jacobian_update,
-                                   target_newton_iterations=self.target_iterations())
+                                   target_newton_iterations=self.target_iterations(),
+                                   predictor=self.predictor)
 
     def target_iterations(self) -> int:
         """Corrector iterations the step adaptation aims at: 4 Newton steps, or 6 iterations
@@ -284,7 +298,8 @@ class GearOrbitProblem(OrbitProblem):
         self.parameter = parameter
         self.fixed = {other: float(fixed_value)}
         self.options = options
-        flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol)
+        flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol,
+                              monodromy_rtol=options.monodromy_rtol)
         super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
                          residual_with_monodromy=options.jacobian_update == "newton")
         b = np.asarray(model.arrays.b)
@@ -447,7 +462,7 @@ def continue_orbits(case, p_from: float, p_to: float, *, parameter: str = "mesh_
         start = initial
     else:
         start = gear_periodic_orbit(model, f0, T0, period=period, initial=initial,
-                                    rtol=opts.rtol)
+                                    rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol)
     if not start.converged:
         return _empty_branch(model, prob, f"start orbit not found: {start.status}", wall)
     # the kernel state does not depend on which quantity is the parameter

@@ -63,6 +63,7 @@ class FlowCounters:
     rejected_steps: int = 0
     events: int = 0
     seconds: float = 0.0
+    monodromy_fallbacks: int = 0
 
     def add(self, cnt: np.ndarray, with_monodromy: bool, seconds: float) -> None:
         """Add the kernel counters ``cnt`` of one evaluation."""
@@ -209,6 +210,20 @@ class GearFlowMap(FlowMap):
     rtol, atol : float
         Integration tolerances (atol in metres; default 1e-2 rtol times the
         static mesh deflection, :func:`gearbif.integrate.flow.default_atol`).
+    monodromy_rtol : float, optional
+        None (default): the monodromy is integrated with the state at ``rtol``
+        (one pass, 2n variational columns on the state's steps). A float
+        looser than ``rtol``: the end state comes from a plain pass at
+        ``rtol`` (reused when the same (x, p) was just mapped without the
+        monodromy), the monodromy from a second pass at ``monodromy_rtol``
+        (atol scaled alike), whose steps are fewer (DOP853: about
+        rtol^(-1/8)). The variational equations are linear, so their
+        relative error follows the looser tolerance: measured on both paper
+        cases, max |d mu| about 1e-5 at 1e-7 (tests/periodic/test_split_monodromy.py).
+        The two passes must see the same contact events (index and direction,
+        in order); otherwise (a grazing decided differently) the monodromy
+        is recomputed on the joint pass at ``rtol``
+        (``counters.monodromy_fallbacks``).
 
     Notes
     -----
@@ -221,7 +236,8 @@ class GearFlowMap(FlowMap):
 
     def __init__(self, model, period_k: int = 1, parameter: str = "mesh_frequency",
                  fixed: dict | None = None, *, rtol: float = 1e-10, atol: float | None = None,
-                 max_steps: int = 10_000_000, max_events: int = 100_000):
+                 max_steps: int = 10_000_000, max_events: int = 100_000,
+                 monodromy_rtol: float | None = None):
         super().__init__()
         if not isinstance(period_k, (int, np.integer)) or isinstance(period_k, bool) or period_k < 1:
             raise CaseError(f"period: must be a positive integer number of mesh periods, got {period_k!r}")
@@ -246,6 +262,13 @@ class GearFlowMap(FlowMap):
         self.fixed = {k: float(v) for k, v in fixed.items()}
         self.rtol = float(rtol)
         self.atol = float(atol) if atol is not None else default_atol(model, rtol)
+        if monodromy_rtol is not None:
+            check_rtol(monodromy_rtol, "monodromy_rtol")
+            if monodromy_rtol < rtol:
+                raise CaseError(f"monodromy_rtol: must be >= rtol ({rtol:g}), got "
+                                f"{monodromy_rtol:g}")
+        self.monodromy_rtol = None if monodromy_rtol is None else float(monodromy_rtol)
+        self._last_plain = None        # (key, x_end, info) of the last pass without monodromy
         self.max_steps = int(max_steps)
         self.max_events = int(max_events)
         self.state_scale = static_deflection(model)   # largest static mesh deflection [m]
@@ -270,7 +293,10 @@ class GearFlowMap(FlowMap):
         return self.period_k / self.frequency_and_torque(p)[0]
 
     def tolerances(self) -> dict:
-        return {"rtol": self.rtol, "atol": self.atol}
+        out = {"rtol": self.rtol, "atol": self.atol}
+        if self.monodromy_rtol is not None:
+            out["monodromy_rtol"] = self.monodromy_rtol
+        return out
 
     def initial_mode(self, x: np.ndarray, p: float) -> np.ndarray:
         """Contact state of every mesh at tau = 0 from the state x."""
@@ -278,14 +304,28 @@ class GearFlowMap(FlowMap):
 
     def __call__(self, x, p, with_monodromy: bool = False):
         x = self._check_state(x)
+        if with_monodromy and self.monodromy_rtol is not None \
+                and self.monodromy_rtol > self.rtol:
+            return self._split_monodromy(x, p)
+        x_end, M, info = self._pass(x, p, with_monodromy, self.rtol, self.atol)
+        if not with_monodromy:
+            self._last_plain = (self._key(x, p), x_end, info)
+        return x_end.copy(), M, info
+
+    def _key(self, x: np.ndarray, p: float) -> tuple:
+        return (x.tobytes(), float(p), self.period_k, self.parameter,
+                tuple(sorted(self.fixed.items())))
+
+    def _pass(self, x, p, with_monodromy: bool, rtol: float, atol: float):
+        """One integration over the period: (x_end, M or None, FlowInfo), counted."""
         args = self.args(p)
         mode0 = initial_mode(self.model, args, 0.0, x)
         # zero columns: no variational equations (same compiled kernel either way)
         V0 = np.eye(self.n) if with_monodromy else np.empty((self.n, 0))
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
         wall = time.perf_counter()
-        fr = gear_flow(self.model, args, x, 0.0, float(self.period_k), rtol=self.rtol,
-                       atol=self.atol, mode0=mode0, V0=V0, max_steps=self.max_steps,
+        fr = gear_flow(self.model, args, x, 0.0, float(self.period_k), rtol=rtol,
+                       atol=atol, mode0=mode0, V0=V0, max_steps=self.max_steps,
                        max_events=self.max_events, counters=cnt)
         seconds = time.perf_counter() - wall
         self.counters.add(cnt, with_monodromy, seconds)
@@ -293,7 +333,30 @@ class GearFlowMap(FlowMap):
         info = FlowInfo(ok, _message(ok, fr), fr.event_tau, fr.event_index,
                         fr.event_sign, mode0, fr.mode_end, {**_kernel_counts(cnt), "seconds": seconds})
         M = fr.V_end if with_monodromy else None
-        return fr.y_end.copy(), M, info
+        return fr.y_end, M, info
+
+    def _split_monodromy(self, x, p):
+        """End state at ``rtol``, monodromy from a pass at ``monodromy_rtol`` (class docstring)."""
+        key = self._key(x, p)
+        if self._last_plain is not None and self._last_plain[0] == key:
+            _, x_end, info = self._last_plain
+        else:
+            x_end, _, info = self._pass(x, p, False, self.rtol, self.atol)
+            self._last_plain = (key, x_end, info)
+        if not info.ok:
+            return x_end.copy(), None, info
+        loose_atol = self.atol * self.monodromy_rtol / self.rtol
+        _, M, loose = self._pass(x, p, True, self.monodromy_rtol, loose_atol)
+        same = (loose.ok and np.array_equal(loose.event_index, info.event_index)
+                and np.array_equal(loose.event_sign, info.event_sign))
+        if not same:
+            self.counters.monodromy_fallbacks += 1
+            x_end, M, info = self._pass(x, p, True, self.rtol, self.atol)
+            return x_end.copy(), M, info
+        counts = {k: info.counters[k] + loose.counters[k] for k in info.counters}
+        return x_end.copy(), M, FlowInfo(info.ok, info.message, info.event_time,
+                                         info.event_index, info.event_sign, info.mode_start,
+                                         info.mode_end, counts)
 
     def contact_signature(self, info: FlowInfo) -> dict:
         """``{mesh: {"separations", "back_contacts", "drive_contacts", "back_releases"}}``."""

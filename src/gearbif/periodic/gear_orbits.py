@@ -87,7 +87,7 @@ def initial_guess(model, mesh_frequency_hz: float, torque: float, initial, trans
 def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float | None = None,
                         period: int = 1, initial=None, *, transient_periods: int | None = None,
                         rtol: float = 1e-10, atol: float | None = None,
-                        transient_rtol: float = 1e-8,
+                        transient_rtol: float = 1e-8, monodromy_rtol: float | None = None,
                         options: ShootingOptions | None = None) -> PeriodicOrbit:
     """Periodic orbit of the gear model at one mesh frequency by Newton shooting.
 
@@ -107,7 +107,9 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
         None, else 0.
     rtol, atol : float
         Tolerances of the shooting flow map (atol in metres, default from the
-        static deflection); ``transient_rtol`` those of the transient.
+        static deflection); ``transient_rtol`` those of the transient;
+        ``monodromy_rtol`` that of the monodromy pass (None: with the state at
+        ``rtol``; see :class:`~gearbif.periodic.GearFlowMap`).
     options : ShootingOptions
         Default: ``ShootingOptions(relaxation_periods=20)`` (a failed line
         search falls back to 20 periods of plain simulation, then Newton
@@ -127,7 +129,8 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
         transient_periods = 200 if initial is None else 0
     if not isinstance(transient_periods, (int, np.integer)) or transient_periods < 0:
         raise CaseError(f"transient_periods: must be a non-negative integer, got {transient_periods!r}")
-    fm = GearFlowMap(model, period, "mesh_frequency", {"torque": T}, rtol=rtol, atol=atol)
+    fm = GearFlowMap(model, period, "mesh_frequency", {"torque": T}, rtol=rtol, atol=atol,
+                     monodromy_rtol=monodromy_rtol)
     y0, cost = initial_guess(model, mesh_frequency_hz, T, initial, int(transient_periods),
                              transient_rtol, fm.atol * transient_rtol / rtol)
     opts = options if options is not None else ShootingOptions(relaxation_periods=20)

@@ -1,0 +1,75 @@
+"""Branches traced with the split monodromy (the default, ``monodromy_rtol=1e-7``) have the
+special points of the joint path (``monodromy_rtol=None``) on both paper cases.
+
+Folds and grazings are located from residuals and orbit samples integrated at ``rtol`` in
+both paths, and a fold's parameter value is stationary in the arclength, so the looser
+monodromy moves them far less than the 1e-6 relative of the issue (measured: 3e-10 on the
+rotational branch, 5e-12 on the translational one); multipliers differ by the monodromy
+pass's error (measured <= 1.2e-5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gearbif.bifurcation import OrbitContinuationOptions, continue_orbits
+from gearbif.model.casefile import load_case
+from gearbif.model.gear_model import build_model
+
+LOCATION_TOL = 1e-6     # relative, the issue's criterion
+RMS_TOL = 1e-6          # relative, RMS at the special points
+MU_TOL = 1e-4
+
+
+def _keyed(points):
+    out, seen = {}, {}
+    for sp in points:
+        k = (sp.kind, sp.mesh, sp.side)
+        seen[k] = seen.get(k, 0) + 1
+        out[k + (seen[k],)] = sp
+    return out
+
+
+def _compare(split, joint):
+    assert OrbitContinuationOptions().monodromy_rtol is not None
+    a, b = _keyed(split.special_points), _keyed(joint.special_points)
+    assert set(a) == set(b) and len(a) > 0
+    kinds = {k[0] for k in a}
+    for k in a:
+        pa, pb = a[k].mesh_frequency_hz, b[k].mesh_frequency_hz
+        assert abs(pa - pb) <= LOCATION_TOL * abs(pb), (k, pa, pb)
+        assert abs(a[k].rms - b[k].rms) <= RMS_TOL * abs(b[k].rms), k
+        if a[k].multiplier is not None:
+            assert abs(a[k].multiplier - b[k].multiplier) <= MU_TOL, k
+    # the stability labels of the rows agree where both paths computed the same rows
+    n = min(len(split), len(joint))
+    f_s, f_j = np.asarray(split.mesh_frequency_hz[:n]), np.asarray(joint.mesh_frequency_hz[:n])
+    same_rows = np.abs(f_s - f_j) <= 1e-9 * np.abs(f_j)
+    assert same_rows.sum() >= n // 2
+    rho_s = np.asarray(split.spectral_radius[:n])[same_rows]
+    rho_j = np.asarray(joint.spectral_radius[:n])[same_rows]
+    assert np.abs(rho_s - rho_j).max() <= MU_TOL
+    rms_s, rms_j = np.asarray(split.rms[:n])[same_rows], np.asarray(joint.rms[:n])[same_rows]
+    assert np.abs(rms_s - rms_j).max() <= RMS_TOL * np.abs(rms_j).max()
+    assert np.array_equal(np.asarray(split.stable[:n])[same_rows],
+                          np.asarray(joint.stable[:n])[same_rows])
+    return kinds
+
+
+def test_rotational_branch_has_the_joint_paths_folds_and_grazings(rot_model, rot_branch):
+    joint = continue_orbits(rot_model, 1500.0, 1950.0,
+                            options=OrbitContinuationOptions(monodromy_rtol=None))
+    kinds = _compare(rot_branch, joint)
+    assert {"fold", "grazing"} <= kinds
+    assert rot_branch.counters["jacobian_products"] < joint.counters["jacobian_products"]
+
+
+@pytest.mark.slow
+def test_translational_branch_has_the_joint_paths_grazings():
+    model = build_model(load_case("masoumi2015-translational"))
+    split = continue_orbits(model, 7500.0, 7000.0, options=OrbitContinuationOptions(max_steps=20))
+    joint = continue_orbits(model, 7500.0, 7000.0,
+                            options=OrbitContinuationOptions(max_steps=20, monodromy_rtol=None))
+    kinds = _compare(split, joint)
+    assert "grazing" in kinds
