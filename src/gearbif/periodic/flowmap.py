@@ -313,8 +313,7 @@ class GearFlowMap(FlowMap):
         return x_end.copy(), M, info
 
     def _key(self, x: np.ndarray, p: float) -> tuple:
-        return (x.tobytes(), float(p), self.period_k, self.parameter,
-                tuple(sorted(self.fixed.items())))
+        return (x.tobytes(), self.frequency_and_torque(p), self.period_k)
 
     def _pass(self, x, p, with_monodromy: bool, rtol: float, atol: float):
         """One integration over the period: (x_end, M or None, FlowInfo), counted."""
