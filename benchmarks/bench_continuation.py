@@ -3,7 +3,8 @@
 For each case a branch of period-1 orbits is traced over a mesh-frequency
 range (after a two-step warm-up run that loads the compiled kernels). Reported
 per branch: accepted points, continuation steps and rejections, wall time and
-points per second; flow-map evaluations (plain periods: predictor-corrector
+points per second, and points per process CPU second (steadier on a shared
+machine); flow-map evaluations (plain periods: predictor-corrector
 residuals, dF/df differences; with the monodromy: Jacobians), their counted
 seconds; the monitor (multipliers, orbit samples for the RMS, grazing
 margins) and its seconds; and per point the flows, monodromies and right-hand
@@ -57,7 +58,9 @@ def bench(name: str, quick: bool, monodromy_rtol) -> dict:
                                     monodromy_rtol=monodromy_rtol)
     continue_orbits(model, f_from, f_to, options=OrbitContinuationOptions(
         max_steps=2, monodromy_rtol=monodromy_rtol))                        # warm-up
+    cpu = time.process_time()
     br = continue_orbits(model, f_from, f_to, options=opts)
+    cpu = time.process_time() - cpu
     c = br.counters
     fm = GearFlowMap(model, 1, rtol=opts.rtol, monodromy_rtol=monodromy_rtol)
     x, f = br.states[0], br.mesh_frequency_hz[0]
@@ -66,7 +69,7 @@ def bench(name: str, quick: bool, monodromy_rtol) -> dict:
     n_mono = c["monodromy_evaluations"]
     n_plain = c["flow_evaluations"] - n_mono
     return {"case": name, "n": 2 * model.n, "range": (f_from, f_to), "points": len(br),
-            "status": br.status, "specials": br.special_points, "c": c,
+            "status": br.status, "specials": br.special_points, "c": c, "cpu": cpu,
             "t_plain": t_plain, "t_mono": t_mono - t_plain, "n_plain": n_plain,
             "n_mono": n_mono, "path": "joint" if monodromy_rtol is None else
             f"split (monodromy_rtol {monodromy_rtol:g})"}
@@ -96,7 +99,8 @@ def report(r: dict) -> None:
     print(f"{r['case']} (state {r['n']}), {r['range'][0]:g} -> {r['range'][1]:g} Hz, "
           f"{r['path']}: {m} points, {len(r['specials'])} special points, "
           f"status {r['status']}")
-    print(f"  wall {wall:.2f} s -> {m / wall:.2f} points/s "
+    print(f"  wall {wall:.2f} s -> {m / wall:.2f} points/s; CPU {r['cpu']:.2f} s -> "
+          f"{m / r['cpu']:.2f} points per CPU second "
           f"({c['continuation_steps']} steps, {c['continuation_rejected']} rejected)")
     print(f"  flow map {flow:.2f} s ({flow / wall:.0%}): {r['n_plain']} plain periods "
           f"({r['n_plain'] / m:.1f}/point, {r['t_plain'] * 1e3:.2f} ms each, ~{est_plain:.2f} s) "
@@ -124,9 +128,11 @@ def main(argv=None) -> int:
         split = bench(name, args.quick, fast)
         report(split)
         worst, matched, unmatched = location_difference(joint["specials"], split["specials"])
-        pj = joint["points"] / joint["c"]["seconds"]
-        ps = split["points"] / split["c"]["seconds"]
-        print(f"  => split / joint: {ps / pj:.2f}x points/s ({pj:.2f} -> {ps:.2f}); special "
+        pj = joint["points"] / joint["cpu"]
+        ps = split["points"] / split["cpu"]
+        print(f"  => split / joint: {ps / pj:.2f}x points per CPU second ({pj:.2f} -> {ps:.2f}; "
+              f"wall {joint['points'] / joint['c']['seconds']:.2f} -> "
+              f"{split['points'] / split['c']['seconds']:.2f} points/s); special "
               f"points: {matched} matched, {unmatched} unmatched, largest relative location "
               f"difference {worst:.1e}; monodromy fallbacks "
               f"{split['c'].get('monodromy_fallbacks', 0)}\n")

@@ -7,6 +7,13 @@ ratio (wall time, and per accepted step), the monodromy cost against the
 the full Newton solve from a 20-period transient (iterations, flow
 evaluations, wall time).
 
+Both monodromy paths are timed in the same run: ``joint`` (the variational
+equations integrated with the state at rtol, one pass) and ``split``
+(``GearFlowMap(monodromy_rtol=...)``: the plain pass at rtol plus a pass with
+the variational equations at the looser monodromy_rtol); ``split ratio`` is
+(plain + monodromy pass) / plain, ``|dmu|`` the largest distance between the
+two paths' multipliers.
+
 Usage::
 
     python benchmarks/bench_periodic.py [--repeat 5] [--rtol 1e-10]
@@ -21,7 +28,7 @@ import numpy as np
 
 from gearbif.model.casefile import load_case
 from gearbif.model.gear_model import build_model
-from gearbif.periodic import GearFlowMap, gear_periodic_orbit
+from gearbif.periodic import GearFlowMap, floquet, gear_periodic_orbit
 
 POINTS = [("masoumi2015-rotational", 1800.0), ("masoumi2015-translational", 3000.0),
           ("masoumi2015-translational", 8500.0)]
@@ -30,9 +37,9 @@ POINTS = [("masoumi2015-rotational", 1800.0), ("masoumi2015-translational", 3000
 def best_time(fn, repeat: int) -> float:
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -40,10 +47,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="repetitions (best time is kept)")
     parser.add_argument("--rtol", type=float, default=1e-10, help="flow-map tolerance")
+    parser.add_argument("--monodromy-rtol", type=float, default=1e-7,
+                        help="tolerance of the split path's monodromy pass")
     opts = parser.parse_args()
-    print(f"rtol {opts.rtol:g}; times are the best of {opts.repeat}")
+    print(f"rtol {opts.rtol:g}, split monodromy_rtol {opts.monodromy_rtol:g}; times are the "
+          f"best of {opts.repeat} in process CPU seconds (the machine may be shared)")
     header = (f"{'case':28s} {'f_m':>6s} {'2n':>3s} {'plain ms':>9s} {'monod ms':>9s} "
-              f"{'ratio':>6s} {'FD ratio':>8s} {'steps':>6s} {'Newton it':>9s} "
+              f"{'ratio':>6s} {'FD ratio':>8s} {'split ms':>8s} {'split ratio':>11s} "
+              f"{'|dmu|':>7s} {'steps':>6s} {'Newton it':>9s} "
               f"{'flows':>5s} {'Newton s':>8s} {'transient s':>11s}")
     print(header)
     for name, f in POINTS:
@@ -55,15 +66,25 @@ def main() -> int:
         fm(x, f, True)
         t_plain = best_time(lambda: fm(x, f, False), opts.repeat)
         t_mono = best_time(lambda: fm(x, f, True), opts.repeat)
-        _, _, info = fm(x, f, True)
+        _, M, info = fm(x, f, True)
+        split = GearFlowMap(model, 1, rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol)
+        split(x, f, True)
+        # a fresh state every repetition: no reuse of the plain pass
+        t_split = best_time(lambda: split(x * (1.0 + 1e-14 * np.random.rand()), f, True),
+                            opts.repeat)
+        _, M_split, _ = split(x, f, True)
+        mu, mu_s = floquet(M)[0], floquet(M_split)[0]
+        dmu = max(float(np.min(np.abs(mu_s - m))) for m in mu)
         orbit = gear_periodic_orbit(model, f, transient_periods=20, rtol=opts.rtol)
         c = orbit.counters
         n2 = 2 * model.n
         print(f"{name:28s} {f:6.0f} {n2:3d} {1e3 * t_plain:9.2f} {1e3 * t_mono:9.2f} "
               f"{t_mono / t_plain:6.1f} {t_mono / ((n2 + 1) * t_plain):8.2f} "
+              f"{1e3 * t_split:8.2f} {t_split / t_plain:11.1f} {dmu:7.1e} "
               f"{info.counters['steps']:6d} {orbit.iterations:9d} {c['flow_evaluations']:5d} "
               f"{c['newton_seconds']:8.3f} {c['transient_seconds']:11.3f}   {orbit.status}")
-    print("ratio: monodromy period / plain period; FD ratio: monodromy / (2n + 1) plain periods")
+    print("ratio: joint monodromy period / plain period; FD ratio: joint monodromy / (2n + 1) "
+          "plain periods; split ratio: (plain + monodromy pass) / plain period")
     return 0
 
 
