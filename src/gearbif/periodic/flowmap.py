@@ -342,8 +342,8 @@ class GearFlowMap(FlowMap):
         else:
             x_end, _, info = self._pass(x, p, False, self.rtol, self.atol)
             self._last_plain = (key, x_end, info)
-        if not info.ok:
-            return x_end.copy(), None, info
+        if not info.ok:                 # no monodromy of a failed pass (NaN, as ``info`` says)
+            return x_end.copy(), np.full((self.n, self.n), np.nan), info
         loose_atol = self.atol * self.monodromy_rtol / self.rtol
         _, M, loose = self._pass(x, p, True, self.monodromy_rtol, loose_atol)
         same = (loose.ok and np.array_equal(loose.event_index, info.event_index)
