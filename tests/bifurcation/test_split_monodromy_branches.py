@@ -73,3 +73,15 @@ def test_translational_branch_has_the_joint_paths_grazings():
                             options=OrbitContinuationOptions(max_steps=20, monodromy_rtol=None))
     kinds = _compare(split, joint)
     assert "grazing" in kinds
+
+
+def test_options_validate_the_monodromy_tolerance_and_the_predictor():
+    from gearbif.model.case import CaseError
+
+    with pytest.raises(CaseError, match="options.monodromy_rtol"):
+        OrbitContinuationOptions(rtol=1e-9, monodromy_rtol=1e-11)
+    with pytest.raises(CaseError, match="options.monodromy_rtol"):
+        OrbitContinuationOptions(monodromy_rtol=0.0)
+    with pytest.raises(CaseError, match="options.predictor"):
+        OrbitContinuationOptions(predictor="quadratic")
+    assert OrbitContinuationOptions(monodromy_rtol=None).monodromy_rtol is None
