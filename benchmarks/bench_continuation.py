@@ -11,10 +11,11 @@ margins) and its seconds; and per point the flows, monodromies and right-hand
 side evaluations. The plain-period and monodromy costs are also timed once
 at the start orbit, to split the flow seconds between the two.
 
-Each branch is traced twice in the same run: with the monodromy integrated
-together with the state at ``rtol`` (``monodromy_rtol=None``, the joint path
-that was the only one before) and with the split path (monodromy pass at
-``OrbitContinuationOptions().monodromy_rtol``). Printed: the speed-up, and
+Each branch is traced twice in the same run: on the former path (the
+monodromy integrated together with the state at ``rtol``,
+``monodromy_rtol=None``, and dF/df by a central difference,
+``dfdp_difference="central"``) and on the default path (monodromy pass at
+``OrbitContinuationOptions().monodromy_rtol``, forward difference). Printed: the speed-up, and
 the largest relative difference of the special points' locations (folds,
 grazings, ...: matched by kind, mesh and order) between the two.
 
@@ -51,13 +52,16 @@ def best_time(fn, repeat: int = 3) -> float:
     return best
 
 
-def bench(name: str, quick: bool, monodromy_rtol) -> dict:
+FORMER = {"monodromy_rtol": None, "dfdp_difference": "central"}
+
+
+def bench(name: str, quick: bool, path: dict) -> dict:
     f_from, f_to, steps, quick_steps = RUNS[name]
     model = build_model(load_case(name))
-    opts = OrbitContinuationOptions(max_steps=quick_steps if quick else steps,
-                                    monodromy_rtol=monodromy_rtol)
-    continue_orbits(model, f_from, f_to, options=OrbitContinuationOptions(
-        max_steps=2, monodromy_rtol=monodromy_rtol))                        # warm-up
+    opts = OrbitContinuationOptions(max_steps=quick_steps if quick else steps, **path)
+    monodromy_rtol = opts.monodromy_rtol
+    continue_orbits(model, f_from, f_to,
+                    options=OrbitContinuationOptions(max_steps=2, **path))  # warm-up
     cpu = time.process_time()
     br = continue_orbits(model, f_from, f_to, options=opts)
     cpu = time.process_time() - cpu
@@ -71,8 +75,8 @@ def bench(name: str, quick: bool, monodromy_rtol) -> dict:
     return {"case": name, "n": 2 * model.n, "range": (f_from, f_to), "points": len(br),
             "status": br.status, "specials": br.special_points, "c": c, "cpu": cpu,
             "t_plain": t_plain, "t_mono": t_mono - t_plain, "n_plain": n_plain,
-            "n_mono": n_mono, "path": "joint" if monodromy_rtol is None else
-            f"split (monodromy_rtol {monodromy_rtol:g})"}
+            "n_mono": n_mono, "path": f"{'former' if path else 'default'} path (monodromy_rtol "
+            f"{monodromy_rtol}, dF/df {opts.dfdp_difference})"}
 
 
 def location_difference(a, b) -> tuple[float, int, int]:
@@ -121,16 +125,15 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="short branches")
     ap.add_argument("--case", nargs="*", default=list(RUNS), choices=list(RUNS))
     args = ap.parse_args(argv)
-    fast = OrbitContinuationOptions().monodromy_rtol
     for name in args.case:
-        joint = bench(name, args.quick, None)
+        joint = bench(name, args.quick, FORMER)
         report(joint)
-        split = bench(name, args.quick, fast)
+        split = bench(name, args.quick, {})
         report(split)
         worst, matched, unmatched = location_difference(joint["specials"], split["specials"])
         pj = joint["points"] / joint["cpu"]
         ps = split["points"] / split["cpu"]
-        print(f"  => split / joint: {ps / pj:.2f}x points per CPU second ({pj:.2f} -> {ps:.2f}; "
+        print(f"  => default / former: {ps / pj:.2f}x points per CPU second ({pj:.2f} -> {ps:.2f}; "
               f"wall {joint['points'] / joint['c']['seconds']:.2f} -> "
               f"{split['points'] / split['c']['seconds']:.2f} points/s); special "
               f"points: {matched} matched, {unmatched} unmatched, largest relative location "

@@ -85,3 +85,29 @@ def test_options_validate_the_monodromy_tolerance_and_the_predictor():
     with pytest.raises(CaseError, match="options.predictor"):
         OrbitContinuationOptions(predictor="quadratic")
     assert OrbitContinuationOptions(monodromy_rtol=None).monodromy_rtol is None
+
+
+@pytest.mark.parametrize("case, f", [("masoumi2015-rotational", 1800.0),
+                                     ("masoumi2015-translational", 7200.0)])
+def test_forward_dfdp_matches_the_central_one_with_one_flow(case, f, rot_model):
+    """At a corrected point the forward difference reuses the cached residual: one flow
+    instead of two, and the same dF/df within the integration noise of the differences
+    (rtol / h = 1e-9 / 1e-6; measured 1.7e-5 and 1.3e-5 relative)."""
+    from gearbif.bifurcation.orbit_problem import OrbitProblem
+    from gearbif.periodic import GearFlowMap, gear_periodic_orbit
+
+    model = rot_model if case == "masoumi2015-rotational" else build_model(load_case(case))
+    orbit = gear_periodic_orbit(model, f, transient_periods=20, rtol=1e-9)
+    assert orbit.converged
+    out = {}
+    for difference in ("central", "forward"):
+        fm = GearFlowMap(model, 1, rtol=1e-9, monodromy_rtol=1e-7)
+        prob = OrbitProblem(fm, f, dfdp_difference=difference)
+        u = orbit.x0 / prob.scale
+        prob.residual(u, 1.0)
+        prob.jacobian(u, 1.0)
+        before = fm.counters.flow_evaluations
+        out[difference] = prob.dfdp(u, 1.0)
+        assert fm.counters.flow_evaluations - before == (2 if difference == "central" else 1)
+    ref = np.abs(out["central"]).max()
+    assert np.abs(out["forward"] - out["central"]).max() <= 2e-4 * ref

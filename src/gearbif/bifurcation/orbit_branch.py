@@ -68,6 +68,10 @@ class OrbitContinuationOptions:
     (:class:`~gearbif.periodic.GearFlowMap`; residuals and orbit samples stay
     at ``rtol``); None integrates the monodromy with the state at ``rtol``
     (one joint pass: slower, kept selectable for comparison).
+    ``dfdp_difference``: dF/df of the tangent by a ``"forward"`` difference
+    (one flow: F at the point is its corrector's last residual) or a
+    ``"central"`` one (two flows; the former default); ``predictor`` that of
+    :class:`~gearbif.continuation.ContinuationOptions`.
     """
 
     ds: float = 0.01
@@ -83,6 +87,7 @@ class OrbitContinuationOptions:
     jacobian_update: str = "broyden"
     monodromy_rtol: float | None = 1e-7
     predictor: str = "tangent"
+    dfdp_difference: str = "forward"
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -106,6 +111,9 @@ class OrbitContinuationOptions:
         if self.predictor not in ("tangent", "secant", "hermite"):
             raise CaseError(f"options.predictor: must be 'tangent', 'secant' or 'hermite', "
                             f"got {self.predictor!r}")
+        if self.dfdp_difference not in ("central", "forward"):
+            raise CaseError(f"options.dfdp_difference: must be 'central' or 'forward', got "
+                            f"{self.dfdp_difference!r}")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
         if self.jacobian_update not in ("newton", "chord", "broyden"):
@@ -301,7 +309,8 @@ class GearOrbitProblem(OrbitProblem):
         flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol,
                               monodromy_rtol=options.monodromy_rtol)
         super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
-                         residual_with_monodromy=options.jacobian_update == "newton")
+                         residual_with_monodromy=options.jacobian_update == "newton",
+                         dfdp_difference=options.dfdp_difference)
         b = np.asarray(model.arrays.b)
         self.backlash_meshes = [m for m in range(model.n_mesh) if b[m] > 0]
         names = model.mesh_names

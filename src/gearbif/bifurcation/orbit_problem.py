@@ -100,7 +100,14 @@ class OrbitProblem:
     scale : float, optional
         State scale s (default ``flowmap.state_scale``).
     dfdp_step : float
-        Relative step of the central difference dF/dlambda.
+        Relative step h of the difference dF/dlambda.
+    dfdp_difference : {"central", "forward"}
+        ``"central"``: (F(lambda + h) - F(lambda - h)) / 2h, two flows.
+        ``"forward"``: (F(lambda + h) - F(lambda)) / h, one flow when
+        F(lambda) is the cached residual of the point (a corrected point:
+        its last corrector iterate). The truncation error O(h) = 1e-6
+        relative is below the integration noise of either difference
+        (about rtol / h).
     name : str
         Label of the problem.
     residual_with_monodromy : bool
@@ -111,7 +118,12 @@ class OrbitProblem:
     """
 
     def __init__(self, flowmap: FlowMap, p_ref: float, *, scale: float | None = None,
-                 dfdp_step: float = 1e-6, name: str = "", residual_with_monodromy: bool = True):
+                 dfdp_step: float = 1e-6, name: str = "", residual_with_monodromy: bool = True,
+                 dfdp_difference: str = "central"):
+        if dfdp_difference not in ("central", "forward"):
+            raise ValueError(f"dfdp_difference: must be 'central' or 'forward', got "
+                             f"{dfdp_difference!r}")
+        self.dfdp_difference = dfdp_difference
         if not (math.isfinite(p_ref) and p_ref != 0.0):
             raise ValueError(f"p_ref: must be a finite non-zero number, got {p_ref!r}")
         self.flowmap = flowmap
@@ -152,7 +164,8 @@ class OrbitProblem:
         """The same problem for period-``period_k`` orbits (same scaling)."""
         return OrbitProblem(with_period(self.flowmap, period_k), self.p_ref, scale=self.scale,
                             dfdp_step=self.dfdp_step,
-                            residual_with_monodromy=self.residual_with_monodromy)
+                            residual_with_monodromy=self.residual_with_monodromy,
+                            dfdp_difference=self.dfdp_difference)
 
     # ------------------------------------------------------------ F, F_u, F_p
     def residual(self, u, lam) -> np.ndarray:
@@ -170,20 +183,27 @@ class OrbitProblem:
         return self.system.monodromy(self.state(u), self.physical(lam))
 
     def dfdp(self, u, lam) -> np.ndarray:
-        """dF/dlambda by a central difference of flows without the monodromy.
+        """dF/dlambda by a central or forward difference of flows (``dfdp_difference``).
 
-        The flow map is called directly, so the shooting system's cached
-        monodromy at (u, lambda) is kept for the Jacobian.
+        The flow map is called directly for the shifted parameters, so the
+        shooting system's cached monodromy at (u, lambda) is kept for the
+        Jacobian; the forward difference reads F(u, lambda) from that cache.
         """
         x = self.state(u)
         h = self.dfdp_step * max(1.0, abs(lam))
+        shifted = (lam + h, lam - h) if self.dfdp_difference == "central" else (lam + h,)
         ends = []
-        for lp in (lam + h, lam - h):
+        for lp in shifted:
             x_end, _, info = self.flowmap(x, self.physical(lp), False)
             if not info.ok:
                 raise FloatingPointError(f"flow map failed: {info.message}")
             ends.append(x_end)
-        return (ends[0] - ends[1]) / (2.0 * h * self.scale)
+        if self.dfdp_difference == "central":
+            return (ends[0] - ends[1]) / (2.0 * h * self.scale)
+        F, _, info = self.system.evaluate(x, self.physical(lam), with_monodromy=False)
+        if not info.ok:
+            raise FloatingPointError(f"flow map failed: {info.message}")
+        return (ends[0] - x - F) / (h * self.scale)
 
     def half_defect(self, u, lam, flowmap: FlowMap | None = None) -> np.ndarray:
         """(P_j(s u) - s u) / s with ``flowmap`` (default: the watched half-period map)."""
