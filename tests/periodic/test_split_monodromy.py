@@ -2,7 +2,7 @@
 the joint pass (monodromy integrated with the state at rtol) on both paper cases.
 
 Tolerances come from the measured differences at monodromy_rtol = 1e-7 (largest entry
-of |M_split - M_joint| / |M_joint|: 2e-5, multipliers: 1.2e-5, over the points below) with
+of |M_split - M_joint| / |M_joint|: 1.9e-5, multipliers: 1.2e-5, over the points below) with
 a margin of about 10.
 """
 
