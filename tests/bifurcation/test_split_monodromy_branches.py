@@ -1,5 +1,6 @@
-"""Branches traced with the split monodromy (the default, ``monodromy_rtol=1e-7``) have the
-special points of the joint path (``monodromy_rtol=None``) on both paper cases.
+"""Branches traced on the default path (split monodromy, ``monodromy_rtol=1e-7``; forward
+difference dF/df) have the special points of the former path (``monodromy_rtol=None``, the
+monodromy integrated with the state; central difference) on both paper cases.
 
 Folds and grazings are located from residuals and orbit samples integrated at ``rtol`` in
 both paths, and a fold's parameter value is stationary in the arclength, so the looser
@@ -17,7 +18,8 @@ from gearbif.bifurcation import OrbitContinuationOptions, continue_orbits
 from gearbif.model.casefile import load_case
 from gearbif.model.gear_model import build_model
 
-LOCATION_TOL = 1e-6     # relative, the issue's criterion
+LOCATION_TOL = 1e-6     # relative
+FORMER = {"monodromy_rtol": None, "dfdp_difference": "central"}
 RMS_TOL = 1e-6          # relative, RMS at the special points
 MU_TOL = 1e-4
 
@@ -42,24 +44,19 @@ def _compare(split, joint):
         assert abs(a[k].rms - b[k].rms) <= RMS_TOL * abs(b[k].rms), k
         if a[k].multiplier is not None:
             assert abs(a[k].multiplier - b[k].multiplier) <= MU_TOL, k
-    # the stability labels of the rows agree where both paths computed the same rows
-    n = min(len(split), len(joint))
-    f_s, f_j = np.asarray(split.mesh_frequency_hz[:n]), np.asarray(joint.mesh_frequency_hz[:n])
-    same_rows = np.abs(f_s - f_j) <= 1e-9 * np.abs(f_j)
-    assert same_rows.sum() >= n // 2
-    rho_s = np.asarray(split.spectral_radius[:n])[same_rows]
-    rho_j = np.asarray(joint.spectral_radius[:n])[same_rows]
-    assert np.abs(rho_s - rho_j).max() <= MU_TOL
-    rms_s, rms_j = np.asarray(split.rms[:n])[same_rows], np.asarray(joint.rms[:n])[same_rows]
-    assert np.abs(rms_s - rms_j).max() <= RMS_TOL * np.abs(rms_j).max()
-    assert np.array_equal(np.asarray(split.stable[:n])[same_rows],
-                          np.asarray(joint.stable[:n])[same_rows])
+    # the branches pass through the same sequence of stable and unstable segments (their
+    # rows differ: the tangents, hence the arclength points, are not the same)
+    def runs(stable):
+        flags = [bool(v) for v in np.asarray(stable)]
+        return [v for k, v in enumerate(flags) if k == 0 or v != flags[k - 1]]
+    assert runs(split.stable) == runs(joint.stable)
+    assert runs(split.stable) and len(split) > 0.8 * len(joint)
     return kinds
 
 
 def test_rotational_branch_has_the_joint_paths_folds_and_grazings(rot_model, rot_branch):
     joint = continue_orbits(rot_model, 1500.0, 1950.0,
-                            options=OrbitContinuationOptions(monodromy_rtol=None))
+                            options=OrbitContinuationOptions(**FORMER))
     kinds = _compare(rot_branch, joint)
     assert {"fold", "grazing"} <= kinds
     assert rot_branch.counters["jacobian_products"] < joint.counters["jacobian_products"]
@@ -70,7 +67,7 @@ def test_translational_branch_has_the_joint_paths_grazings():
     model = build_model(load_case("masoumi2015-translational"))
     split = continue_orbits(model, 7500.0, 7000.0, options=OrbitContinuationOptions(max_steps=20))
     joint = continue_orbits(model, 7500.0, 7000.0,
-                            options=OrbitContinuationOptions(max_steps=20, monodromy_rtol=None))
+                            options=OrbitContinuationOptions(max_steps=20, **FORMER))
     kinds = _compare(split, joint)
     assert "grazing" in kinds
 
