@@ -33,7 +33,7 @@ from ..integrate.simulate import as_model
 from ..model.case import CaseError
 from ..model.limits import check_rtol
 from ..periodic import (GearFlowMap, PeriodicOrbit, gear_periodic_orbit, grazing_margins,
-                        orbit_samples)
+                        orbit_samples, orbit_samples_and_margins)
 from .orbit_problem import OrbitProblem
 from .stops import describe_stop, physical_stop
 
@@ -58,7 +58,20 @@ class OrbitContinuationOptions:
     ``ds``, ``ds_min`` and ``ds_max`` are in the engine's scaled units (state in
     static deflections, parameter relative to its start value); ``rtol`` is the
     flow map's tolerance; ``samples_per_period`` the monitor's sampling;
-    ``grazing`` switches the grazing test functions on.
+    ``grazing`` switches the grazing test functions on. ``jacobian_update``
+    is the correctors' use of the monodromy (:class:`~gearbif.continuation.
+    ContinuationOptions`): ``"broyden"`` (default) and ``"chord"`` reuse the
+    monodromy of the previous point and integrate plain periods for the
+    residuals, ``"newton"`` integrates the monodromy at every iterate. Every
+    accepted point gets a fresh monodromy either way (its tangent and
+    multipliers). ``monodromy_rtol``: tolerance of the monodromy pass
+    (:class:`~gearbif.periodic.GearFlowMap`; residuals and orbit samples stay
+    at ``rtol``); None integrates the monodromy with the state at ``rtol``
+    (one joint pass: slower, kept selectable for comparison).
+    ``dfdp_difference``: dF/df of the tangent by a ``"forward"`` difference
+    (one flow: F at the point is its corrector's last residual) or a
+    ``"central"`` one (two flows; the former default); ``predictor`` that of
+    :class:`~gearbif.continuation.ContinuationOptions`.
     """
 
     ds: float = 0.01
@@ -71,6 +84,10 @@ class OrbitContinuationOptions:
     samples_per_period: int = 64
     grazing: bool = True
     theta: float = 0.5
+    jacobian_update: str = "broyden"
+    monodromy_rtol: float | None = 1e-7
+    predictor: str = "tangent"
+    dfdp_difference: str = "forward"
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -86,14 +103,35 @@ class OrbitContinuationOptions:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise CaseError(f"options.{name}: must be an integer >= 1, got {v!r}")
         check_rtol(self.rtol, "options.rtol")
+        if self.monodromy_rtol is not None:
+            check_rtol(self.monodromy_rtol, "options.monodromy_rtol")
+            if self.monodromy_rtol < self.rtol:
+                raise CaseError(f"options.monodromy_rtol: must be None or >= options.rtol "
+                                f"({self.rtol:g}), got {self.monodromy_rtol:g}")
+        if self.predictor not in ("tangent", "secant", "hermite"):
+            raise CaseError(f"options.predictor: must be 'tangent', 'secant' or 'hermite', "
+                            f"got {self.predictor!r}")
+        if self.dfdp_difference not in ("central", "forward"):
+            raise CaseError(f"options.dfdp_difference: must be 'central' or 'forward', got "
+                            f"{self.dfdp_difference!r}")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
+        if self.jacobian_update not in ("newton", "chord", "broyden"):
+            raise CaseError(f"options.jacobian_update: must be 'newton', 'chord' or 'broyden', "
+                            f"got {self.jacobian_update!r}")
 
     def engine_options(self, direction: int) -> ContinuationOptions:
         return ContinuationOptions(ds=self.ds, ds_min=self.ds_min, ds_max=self.ds_max,
                                    max_steps=self.max_steps, direction=direction,
                                    newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
-                                   theta=self.theta)
+                                   theta=self.theta, jacobian_update=self.jacobian_update,
+                                   target_newton_iterations=self.target_iterations(),
+                                   predictor=self.predictor)
+
+    def target_iterations(self) -> int:
+        """Corrector iterations the step adaptation aims at: 4 Newton steps, or 6 iterations
+        reusing a monodromy (each costs a plain period instead of a monodromy)."""
+        return 4 if self.jacobian_update == "newton" else 6
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -268,8 +306,11 @@ class GearOrbitProblem(OrbitProblem):
         self.parameter = parameter
         self.fixed = {other: float(fixed_value)}
         self.options = options
-        flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol)
-        super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits")
+        flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol,
+                              monodromy_rtol=options.monodromy_rtol)
+        super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
+                         residual_with_monodromy=options.jacobian_update == "newton",
+                         dfdp_difference=options.dfdp_difference)
         b = np.asarray(model.arrays.b)
         self.backlash_meshes = [m for m in range(model.n_mesh) if b[m] > 0]
         names = model.mesh_names
@@ -291,11 +332,18 @@ class GearOrbitProblem(OrbitProblem):
         return self.fixed["mesh_frequency"], p
 
     def extra_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
-        samples = orbit_samples(self.model, orbit, self.options.samples_per_period)
-        out["rms"] = samples.rms("sun.u")
         if self.options.grazing and self.backlash_meshes:
-            gm = grazing_margins(self.model, orbit)
+            samples, gm = orbit_samples_and_margins(self.model, orbit,
+                                                    self.options.samples_per_period)
+            out["rms"] = samples.rms("sun.u")
             out["margins"] = gm.test_functions()
+        else:
+            out["rms"] = orbit_samples(self.model, orbit, self.options.samples_per_period).rms(
+                "sun.u")
+
+    def extra_probe_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
+        if self.options.grazing and self.backlash_meshes:
+            out["margins"] = grazing_margins(self.model, orbit).test_functions()
 
     def test_functions(self, u, p, info) -> np.ndarray:
         return np.asarray(info["margins"], dtype=float)
@@ -423,7 +471,7 @@ def continue_orbits(case, p_from: float, p_to: float, *, parameter: str = "mesh_
         start = initial
     else:
         start = gear_periodic_orbit(model, f0, T0, period=period, initial=initial,
-                                    rtol=opts.rtol)
+                                    rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol)
     if not start.converged:
         return _empty_branch(model, prob, f"start orbit not found: {start.status}", wall)
     # the kernel state does not depend on which quantity is the parameter

@@ -100,13 +100,30 @@ class OrbitProblem:
     scale : float, optional
         State scale s (default ``flowmap.state_scale``).
     dfdp_step : float
-        Relative step of the central difference dF/dlambda.
+        Relative step h of the difference dF/dlambda.
+    dfdp_difference : {"central", "forward"}
+        ``"central"``: (F(lambda + h) - F(lambda - h)) / 2h, two flows.
+        ``"forward"``: (F(lambda + h) - F(lambda)) / h, one flow when
+        F(lambda) is the cached residual of the point (a corrected point:
+        its last corrector iterate). The truncation error O(h) = 1e-6
+        relative is below the integration noise of either difference
+        (about rtol / h).
     name : str
         Label of the problem.
+    residual_with_monodromy : bool
+        Integrate the monodromy with every residual (one flow serves F and
+        F_u: right for a corrector that evaluates F_u at every iterate);
+        False evaluates F by a plain flow and F_u by one with the monodromy
+        (right when the corrector reuses its Jacobian).
     """
 
     def __init__(self, flowmap: FlowMap, p_ref: float, *, scale: float | None = None,
-                 dfdp_step: float = 1e-6, name: str = ""):
+                 dfdp_step: float = 1e-6, name: str = "", residual_with_monodromy: bool = True,
+                 dfdp_difference: str = "central"):
+        if dfdp_difference not in ("central", "forward"):
+            raise ValueError(f"dfdp_difference: must be 'central' or 'forward', got "
+                             f"{dfdp_difference!r}")
+        self.dfdp_difference = dfdp_difference
         if not (math.isfinite(p_ref) and p_ref != 0.0):
             raise ValueError(f"p_ref: must be a finite non-zero number, got {p_ref!r}")
         self.flowmap = flowmap
@@ -117,6 +134,7 @@ class OrbitProblem:
         self.p_ref = float(p_ref)
         self.period_k = int(flowmap.period_k)
         self.dfdp_step = float(dfdp_step)
+        self.residual_with_monodromy = bool(residual_with_monodromy)
         self.name = name or f"period-{self.period_k} orbits"
         self._monitor_cache: OrderedDict = OrderedDict()
         self.monitor_evaluations = 0
@@ -145,11 +163,17 @@ class OrbitProblem:
     def spawn_problem(self, period_k: int) -> "OrbitProblem":
         """The same problem for period-``period_k`` orbits (same scaling)."""
         return OrbitProblem(with_period(self.flowmap, period_k), self.p_ref, scale=self.scale,
-                            dfdp_step=self.dfdp_step)
+                            dfdp_step=self.dfdp_step,
+                            residual_with_monodromy=self.residual_with_monodromy,
+                            dfdp_difference=self.dfdp_difference)
 
     # ------------------------------------------------------------ F, F_u, F_p
     def residual(self, u, lam) -> np.ndarray:
-        return self.system.residual(self.state(u), self.physical(lam)) / self.scale
+        F, _, info = self.system.evaluate(self.state(u), self.physical(lam),
+                                          with_monodromy=self.residual_with_monodromy)
+        if not info.ok:
+            raise FloatingPointError(f"flow map failed: {info.message}")
+        return F / self.scale
 
     def jacobian(self, u, lam) -> np.ndarray:
         return self.system.jacobian(self.state(u), self.physical(lam))
@@ -159,20 +183,27 @@ class OrbitProblem:
         return self.system.monodromy(self.state(u), self.physical(lam))
 
     def dfdp(self, u, lam) -> np.ndarray:
-        """dF/dlambda by a central difference of flows without the monodromy.
+        """dF/dlambda by a central or forward difference of flows (``dfdp_difference``).
 
-        The flow map is called directly, so the shooting system's cached
-        monodromy at (u, lambda) is kept for the Jacobian.
+        The flow map is called directly for the shifted parameters, so the
+        shooting system's cached monodromy at (u, lambda) is kept for the
+        Jacobian; the forward difference reads F(u, lambda) from that cache.
         """
         x = self.state(u)
         h = self.dfdp_step * max(1.0, abs(lam))
+        shifted = (lam + h, lam - h) if self.dfdp_difference == "central" else (lam + h,)
         ends = []
-        for lp in (lam + h, lam - h):
+        for lp in shifted:
             x_end, _, info = self.flowmap(x, self.physical(lp), False)
             if not info.ok:
                 raise FloatingPointError(f"flow map failed: {info.message}")
             ends.append(x_end)
-        return (ends[0] - ends[1]) / (2.0 * h * self.scale)
+        if self.dfdp_difference == "central":
+            return (ends[0] - ends[1]) / (2.0 * h * self.scale)
+        F, _, info = self.system.evaluate(x, self.physical(lam), with_monodromy=False)
+        if not info.ok:
+            raise FloatingPointError(f"flow map failed: {info.message}")
+        return (ends[0] - x - F) / (h * self.scale)
 
     def half_defect(self, u, lam, flowmap: FlowMap | None = None) -> np.ndarray:
         """(P_j(s u) - s u) / s with ``flowmap`` (default: the watched half-period map)."""
@@ -186,13 +217,30 @@ class OrbitProblem:
         return (x_end - x) / self.scale
 
     # ------------------------------------------------------------ orbit and monitor
-    def orbit(self, u, lam) -> PeriodicOrbit:
-        """The PeriodicOrbit of a point (multipliers from the cached monodromy)."""
+    def orbit(self, u, lam, with_multipliers: bool = True) -> PeriodicOrbit:
+        """The PeriodicOrbit of a point (multipliers from the cached monodromy).
+
+        ``with_multipliers=False``: a plain flow only, the multipliers, vectors
+        and monodromy are NaN (for quantities of the orbit itself: samples,
+        grazing margins).
+        """
         x = self.state(u)
         pp = self.physical(lam)
-        F, M, info = self.system.evaluate(x, pp, with_monodromy=True)
+        F, M, info = self.system.evaluate(x, pp, with_monodromy=with_multipliers)
         if not info.ok:
             raise FloatingPointError(f"flow map failed: {info.message}")
+        if M is None:
+            n = x.size
+            M = np.full((n, n), np.nan)
+            mu, vec = np.full(n, np.nan + 0j), np.full((n, n), np.nan + 0j)
+            return PeriodicOrbit(
+                x0=x, p=pp, parameter=self.flowmap.parameter,
+                parameters=self.flowmap.parameters(pp), period_k=self.period_k,
+                period=self.flowmap.period(pp), multipliers=mu, floquet_vectors=vec, monodromy=M,
+                residual_norm=float(np.linalg.norm(F)), residual_history=(), iterations=0,
+                status="converged", stable=False, stability_margin=float("nan"),
+                contact_signature=self.flowmap.contact_signature(info), counters={},
+                tolerances=self.flowmap.tolerances())
         mu, vec = floquet(M)
         return PeriodicOrbit(
             x0=x, p=pp, parameter=self.flowmap.parameter, parameters=self.flowmap.parameters(pp),
@@ -205,6 +253,9 @@ class OrbitProblem:
 
     def extra_monitor(self, u, lam, orbit: PeriodicOrbit, out: dict) -> None:
         """Subclass hook: add monitored quantities to ``out``."""
+
+    def extra_probe_monitor(self, u, lam, orbit: PeriodicOrbit, out: dict) -> None:
+        """Subclass hook: what the test functions read, for :meth:`probe_monitor`."""
 
     test_names: tuple = ()
 
@@ -243,6 +294,19 @@ class OrbitProblem:
             self._monitor_cache.popitem(last=False)
         return out
 
+    def probe_monitor(self, u, lam, need: str) -> dict:
+        """What a location probe needs: the multipliers (``need == "multipliers"``), or what
+        the test functions read (``"test_functions"``: a plain flow, no monodromy)."""
+        wall = time.perf_counter()
+        out = {"period": self.period_k}
+        if need == "multipliers":
+            out["multipliers"] = self.orbit(u, lam).multipliers
+        else:
+            self.extra_probe_monitor(u, lam, self.orbit(u, lam, with_multipliers=False), out)
+        self.monitor_evaluations += 1
+        self.monitor_seconds += time.perf_counter() - wall
+        return out
+
     def _check_collapse(self, u, lam, d, nd) -> None:
         last = self._last_defect
         if last is not None:
@@ -279,6 +343,7 @@ class OrbitProblem:
         return ContinuationProblem(
             residual=self.residual, jacobian=self.jacobian, dfdp=self.dfdp, monitor=self.monitor,
             test_functions=self.test_functions if names else None, test_names=names,
+            probe_monitor=self.probe_monitor,
             describe=self.describe, p_min=lo, p_max=hi, name=self.name)
 
     def finalize(self, branch: Branch) -> Branch:
