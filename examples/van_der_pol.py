@@ -1,6 +1,7 @@
 """Van der Pol oscillator x'' - mu (1 - x^2) x' + x = 0: Hopf point and limit cycles in mu.
 
-An autonomous user system on gearbif's generic engine:
+An autonomous user system (a ``gearbif.systems.System``: plain Python source, compiled
+once and cached) on gearbif's generic engine:
 
 1. the equilibrium x = 0 continued in mu from -1 to 1, with its Hopf point at mu = 0
    (eigenvalues mu/2 +- i sqrt(1 - mu^2/4), so omega = 1 there);
@@ -26,27 +27,25 @@ import math
 import time
 
 import numpy as np
-from numba import njit
 
 from gearbif import __version__
 from gearbif.continuation import (ContinuationOptions, continue_equilibria,
                                   continue_limit_cycle)
 from gearbif.periodic import AutonomousFlow, find_limit_cycle
+from gearbif.systems import System
 
 T_AT_1 = 6.663286859323130
 AIRY_ZERO = 2.338107410459767
 
 
-@njit(cache=True)
-def rhs(t, y, mode, args, out):
-    mu = args[0]
+def rhs(t, y, p, out):
+    mu = p[0]
     out[0] = y[1]
     out[1] = mu * (1.0 - y[0] * y[0]) * y[1] - y[0]
 
 
-@njit(cache=True)
-def jvp(t, y, mode, args, V, out):
-    mu = args[0]
+def jvp(t, y, p, V, out):
+    mu = p[0]
     a = -2.0 * mu * y[0] * y[1] - 1.0
     d = mu * (1.0 - y[0] * y[0])
     for j in range(V.shape[1]):
@@ -54,10 +53,12 @@ def jvp(t, y, mode, args, V, out):
         out[1, j] = a * V[0, j] + d * V[1, j]
 
 
+VAN_DER_POL = System("van_der_pol", rhs, {"mu": 1.0}, state=("x", "v"), jvp=jvp)
+
+
 def main() -> dict:
     wall = time.perf_counter()
-    flow = AutonomousFlow(rhs, jvp, lambda mu: np.array([mu]), 2, rtol=1e-11, atol=1e-13,
-                          parameter="mu")
+    flow = AutonomousFlow(VAN_DER_POL, "mu", rtol=1e-11, atol=1e-13)
     eq = continue_equilibria(flow, np.zeros(2), -1.0, p_min=-1.0, p_max=1.0,
                              options=ContinuationOptions(ds=0.1, ds_max=0.2))
     cycle = find_limit_cycle(flow, np.array([2.0, 0.0]), 2 * math.pi, 1.0)

@@ -1,6 +1,6 @@
-"""Autonomous textbook systems (jitted) with known limit cycles, Hopf and Neimark-Sacker points.
+"""Autonomous textbook systems (gearbif.systems descriptions) with known limit cycles, Hopf and Neimark-Sacker points.
 
-* Focus, args = [p1, p2, s]:
+* Focus ``FOCUS``, parameters p1, p2, s:
       x' = p1 x - y + s x (x^2 + y^2),  y' = x + p2 y + s y (x^2 + y^2);
   with p1 = p2 = mu the Hopf normal form.
   In polar coordinates r' = r (mu + s r^2), theta' = 1: the origin has a Hopf point at
@@ -10,7 +10,7 @@
   (r' linearised at r^2 = mu: -2 mu). With p1 != p2 (test_multiplier_curves.py) the
   origin has eigenvalues (p1 + p2)/2 +- i sqrt(1 - (p1 - p2)^2/4): over the period T = 1 its
   time-1 map has the Neimark-Sacker curve p2 = -p1 (|p1| < 1), angle theta = sqrt(1 - p1^2).
-* Twisted bundle, args = [a, b, kappa], state (x, z, u, w):
+* Twisted bundle ``TWISTED``, parameters a, b, kappa, state (x, z, u, w):
       (x, z)' = Hopf normal form with mu = 1 (the cycle x^2 + z^2 = 1 of period 2 pi, theta' = 1),
       (u, w)' = kappa J (u, w) + (a I + b [[x, z], [z, -x]]) (u, w) - (u^2 + w^2) (u, w).
   On the cycle (u = w = 0) the matrix [[x, z], [z, -x]] = R(theta/2) diag(1, -1) R(theta/2)^T,
@@ -18,25 +18,22 @@
   at the rate kappa - 1/2. Multipliers: trivial 1, radial exp(-4 pi), and for kappa = 1/2
   the real pair -exp(2 pi (a +- b)) (a period doubling where a + |b| = 0), for b = 0 the pair
   exp(2 pi a) exp(+-2 pi i kappa) (a Neimark-Sacker point at a = 0 with angle 2 pi kappa).
-* Brusselator, args = [a, b]:  x' = a - (b + 1) x + x^2 y,  y' = b x - x^2 y;
+* Brusselator ``BRUSSELATOR``, parameters a, b:  x' = a - (b + 1) x + x^2 y,  y' = b x - x^2 y;
   equilibrium (a, b / a), Hopf at b = 1 + a^2 with frequency omega = a.
 """
 
-import numpy as np
-from numba import njit
+from gearbif.systems import System
 
 
-@njit(cache=True)
-def focus_rhs(t, y, mode, args, out):
-    p1, p2, s = args[0], args[1], args[2]
+def focus_rhs(t, y, p, out):
+    p1, p2, s = p[0], p[1], p[2]
     r2 = y[0] * y[0] + y[1] * y[1]
     out[0] = p1 * y[0] - y[1] + s * y[0] * r2
     out[1] = y[0] + p2 * y[1] + s * y[1] * r2
 
 
-@njit(cache=True)
-def focus_jvp(t, y, mode, args, V, out):
-    p1, p2, s = args[0], args[1], args[2]
+def focus_jvp(t, y, p, V, out):
+    p1, p2, s = p[0], p[1], p[2]
     x0, x1 = y[0], y[1]
     r2 = x0 * x0 + x1 * x1
     a = p1 + s * (r2 + 2 * x0 * x0)
@@ -48,16 +45,14 @@ def focus_jvp(t, y, mode, args, V, out):
         out[1, j] = c * V[0, j] + d * V[1, j]
 
 
-@njit(cache=True)
-def bruss_rhs(t, y, mode, args, out):
-    a, b = args[0], args[1]
+def bruss_rhs(t, y, p, out):
+    a, b = p[0], p[1]
     out[0] = a - (b + 1.0) * y[0] + y[0] * y[0] * y[1]
     out[1] = b * y[0] - y[0] * y[0] * y[1]
 
 
-@njit(cache=True)
-def bruss_jvp(t, y, mode, args, V, out):
-    a, b = args[0], args[1]
+def bruss_jvp(t, y, p, V, out):
+    a, b = p[0], p[1]
     j00 = -(b + 1.0) + 2.0 * y[0] * y[1]
     j01 = y[0] * y[0]
     j10 = b - 2.0 * y[0] * y[1]
@@ -68,10 +63,8 @@ def bruss_jvp(t, y, mode, args, V, out):
 
 
 
-@njit(cache=True)
-def twisted_rhs(t, y, mode, args, out):
-    """A circle cycle with a (twisted) transverse bundle, args = [a, b, kappa]."""
-    a, b, kappa = args[0], args[1], args[2]
+def twisted_rhs(t, y, p, out):
+    a, b, kappa = p[0], p[1], p[2]
     x, z, u, w = y[0], y[1], y[2], y[3]
     r2 = x * x + z * z
     q = u * u + w * w
@@ -81,9 +74,8 @@ def twisted_rhs(t, y, mode, args, out):
     out[3] = kappa * u + b * z * u + (a - b * x) * w - q * w
 
 
-@njit(cache=True)
-def twisted_jvp(t, y, mode, args, V, out):
-    a, b, kappa = args[0], args[1], args[2]
+def twisted_jvp(t, y, p, V, out):
+    a, b, kappa = p[0], p[1], p[2]
     x, z, u, w = y[0], y[1], y[2], y[3]
     r2 = x * x + z * z
     q = u * u + w * w
@@ -105,3 +97,11 @@ def twisted_jvp(t, y, mode, args, V, out):
         out[1, j] = j10 * v0 + j11 * v1
         out[2, j] = j20 * v0 + j21 * v1 + j22 * v2 + j23 * v3
         out[3, j] = j30 * v0 + j31 * v1 + j32 * v2 + j33 * v3
+
+
+FOCUS = System("focus", focus_rhs, {"p1": 0.0, "p2": 0.0, "s": -1.0}, state=("x", "y"),
+               jvp=focus_jvp)
+BRUSSELATOR = System("brusselator", bruss_rhs, {"a": 1.5, "b": 2.0}, state=("x", "y"),
+                     jvp=bruss_jvp)
+TWISTED = System("twisted_bundle", twisted_rhs, {"a": 0.0, "b": 0.0, "kappa": 0.5},
+                 state=("x", "z", "u", "w"), jvp=twisted_jvp)

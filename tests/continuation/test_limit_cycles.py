@@ -1,6 +1,6 @@
 """Limit cycles of autonomous systems, Hopf points and branch switching, against known values.
 
-* Hopf normal form (``focus_rhs`` of ``autonomous_systems.py`` with p1 = p2 = mu): cycles r^2 = -mu / s of period exactly 2 pi,
+* Hopf normal form (``FOCUS`` of ``autonomous_systems.py`` with p1 = p2 = mu): cycles r^2 = -mu / s of period exactly 2 pi,
   non-trivial multiplier exp(2 s r^2 2 pi) = exp(-4 pi mu) (supercritical, s = -1).
 * Van der Pol x'' - mu (1 - x^2) x' + x = 0: T(1) = 6.663286859323130 (high-precision value,
   e.g. Strogatz, *Nonlinear Dynamics and Chaos*, Ex. 7.6 and the literature cited there);
@@ -22,8 +22,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from autonomous_systems import (bruss_jvp, bruss_rhs, focus_jvp, focus_rhs, twisted_jvp,
-                                twisted_rhs)
+from autonomous_systems import BRUSSELATOR, FOCUS, TWISTED
 from gearbif.continuation import ContinuationOptions
 from gearbif.continuation.cycles import continue_limit_cycle
 from gearbif.continuation.equilibria import continue_equilibria, hopf_test
@@ -31,25 +30,26 @@ from gearbif.continuation.hopf import continue_from_hopf, cycle_from_hopf
 from gearbif.model.case import CaseError
 from gearbif.periodic.autonomous import AutonomousFlow
 from gearbif.periodic.limit_cycle import LimitCycleOptions, find_limit_cycle
+from gearbif.systems import System
 
 ROOT = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("van_der_pol_example",
                                                ROOT / "examples" / "van_der_pol.py")
 vdp_example = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(vdp_example)       # the example's jitted rhs, jvp (van der Pol)
-vdp_rhs, vdp_jvp = vdp_example.rhs, vdp_example.jvp
+_spec.loader.exec_module(vdp_example)       # the example's system (van der Pol)
 
 T_VDP_1 = 6.663286859323130
 AIRY_ZERO = 2.338107410459767
 
 
-def _flow(rhs, jvp, builder, parameter="p"):
-    return AutonomousFlow(rhs, jvp, builder, 2, rtol=1e-11, atol=1e-13, parameter=parameter)
+def _flow(system, parameter, values=None, parameters_at=None):
+    return AutonomousFlow(system, parameter, values, parameters_at=parameters_at, rtol=1e-11,
+                          atol=1e-13)
 
 
 @pytest.fixture(scope="module")
 def vdp():
-    return _flow(vdp_rhs, vdp_jvp, lambda mu: np.array([mu]), "mu")
+    return _flow(vdp_example.VAN_DER_POL, "mu")
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +103,7 @@ def test_van_der_pol_relaxation_asymptotics(vdp, vdp_cycle):
 
 @pytest.mark.parametrize("s", [-1.0, 1.0])
 def test_hopf_normal_form(s):
-    flow = _flow(focus_rhs, focus_jvp, lambda mu: np.array([mu, mu, s]), "mu")
+    flow = _flow(FOCUS, "mu", {"s": s}, lambda mu: {"p1": mu, "p2": mu})
     eq = continue_equilibria(flow, np.zeros(2), -0.5, p_min=-0.5, p_max=0.5,
                              options=ContinuationOptions(ds=0.05, ds_max=0.1))
     assert eq.status == "bound" and len(eq.hopf_points) == 1
@@ -129,7 +129,7 @@ def test_hopf_normal_form(s):
 
 def test_brusselator_hopf_and_first_cycles():
     a = 1.5
-    flow = _flow(bruss_rhs, bruss_jvp, lambda b: np.array([a, b]), "b")
+    flow = _flow(BRUSSELATOR, "b", {"a": a})
     eq = continue_equilibria(flow, np.array([a, 2 / a]), 2.0, p_min=2.0, p_max=4.0,
                              options=ContinuationOptions(ds=0.05, ds_max=0.2))
     (h,) = eq.hopf_points
@@ -159,7 +159,7 @@ def test_brusselator_hopf_and_first_cycles():
 
 def test_neutral_saddle_is_not_a_hopf_point():
     # the focus with p1 = 3 + p, p2 = -3: real eigenvalues (|p1 - p2| > 2) summing to p
-    flow = _flow(focus_rhs, focus_jvp, lambda p: np.array([3.0 + p, -3.0, -1.0]))
+    flow = _flow(FOCUS, "p", {"p2": -3.0, "s": -1.0}, lambda p: {"p1": 3.0 + p})
     eq = continue_equilibria(flow, np.zeros(2), -0.5, p_min=-0.5, p_max=0.5,
                              options=ContinuationOptions(ds=0.1, ds_max=0.2))
     assert eq.hopf_points == ()
@@ -193,16 +193,19 @@ def test_bad_input(vdp):
         continue_limit_cycle(vdp, bad, p_max=2.0)
     with pytest.raises(CaseError, match="options.tol"):
         LimitCycleOptions(tol=2.0)
-    with pytest.raises(CaseError, match="jvp"):
-        AutonomousFlow(vdp_rhs, None, lambda mu: np.array([mu]), 2)
+    with pytest.raises(CaseError, match="parameter: 'nu' is not a parameter"):
+        AutonomousFlow(vdp_example.VAN_DER_POL, "nu")
+    forced = System("forced_vdp", vdp_example.rhs, {"mu": 1.0}, n=2, forcing_period=1.0)
+    with pytest.raises(CaseError, match="system: forced_vdp is forced"):
+        AutonomousFlow(forced, "mu")
+    with pytest.raises(CaseError, match="system: must be a gearbif.systems.System"):
+        AutonomousFlow(vdp_example.rhs, "mu")
 
 
 @pytest.fixture(scope="module")
 def twisted():
     def build(a_of_p, b, kappa):
-        return AutonomousFlow(twisted_rhs, twisted_jvp,
-                              lambda p: np.array([a_of_p(p), b, kappa]), 4, rtol=1e-11,
-                              atol=1e-13)
+        return _flow(TWISTED, "p", {"b": b, "kappa": kappa}, lambda p: {"a": a_of_p(p)})
     return build
 
 

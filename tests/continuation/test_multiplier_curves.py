@@ -1,8 +1,8 @@
 """Two-parameter curves of period doublings and Neimark-Sacker points against known curves.
 
-The Mathieu equation's first tongue (``multiplier_systems.py``: multiplier -1 of x = 0,
+The Mathieu equation's first tongue (``MATHIEU`` of ``multiplier_systems.py``: multiplier -1 of x = 0,
 edges delta = 1/4 +- eps/2 - eps^2/8 -+ eps^3/32 - eps^4/384 + O(eps^5)) and a focus
-(``autonomous_systems.py``) whose time-1 map has the Neimark-Sacker curve p2 = -p1 with
+(``FOCUS`` of ``autonomous_systems.py``) whose time-1 map has the Neimark-Sacker curve p2 = -p1 with
 angle theta = sqrt(1 - p1^2).
 """
 
@@ -17,17 +17,19 @@ from gearbif.continuation.multiplier_curves import (continue_neimark_sacker,
                                                     continue_period_doubling, flowmap_functions,
                                                     split_neimark_sacker_state,
                                                     split_period_doubling_state)
-from gearbif.periodic import OdeFlowMap
-from autonomous_systems import focus_jvp, focus_rhs
-from multiplier_systems import mathieu_edges, mathieu_jvp, mathieu_rhs
+from gearbif.model.case import CaseError
+from gearbif.periodic.system_flowmap import SystemFlowMap
+from gearbif.systems import compile_system
+from autonomous_systems import FOCUS
+from multiplier_systems import MATHIEU, mathieu_edges
 
 DAMPING = 1e-3        # separates the two multipliers at the edge (-1 and -exp(-2 pi c))
 
 
 @pytest.fixture(scope="module")
 def mathieu():
-    fm = OdeFlowMap(mathieu_rhs, mathieu_jvp, lambda p: np.array([DAMPING, p[0], p[1]]),
-                    2 * np.pi, 2, rtol=1e-11, atol=1e-13)
+    fm = SystemFlowMap(compile_system(MATHIEU), ("delta", "eps"), {"c": DAMPING}, rtol=1e-11,
+                       atol=1e-13)
     return flowmap_functions(fm)
 
 
@@ -66,8 +68,8 @@ def test_mathieu_tongue_edges(mathieu, side):
 
 
 def test_rotating_focus_neimark_sacker_curve():
-    fm = OdeFlowMap(focus_rhs, focus_jvp, lambda p: np.array([p[0], p[1], -1.0]), 1.0, 2,
-                    rtol=1e-11, atol=1e-13)
+    fm = SystemFlowMap(compile_system(FOCUS), ("p1", "p2"), {"s": -1.0}, duration=1.0,
+                       rtol=1e-11, atol=1e-13)
     res, jac, d1, d2 = flowmap_functions(fm)
     br = continue_neimark_sacker(res, jac, np.zeros(2), 0.01, 0.0,
                                  ContinuationOptions(ds=0.05, ds_max=0.1, newton_tol=1e-10),
@@ -85,3 +87,17 @@ def test_rotating_focus_neimark_sacker_curve():
     M_in = jac(np.zeros(2), -0.3, 0.2) + np.eye(2)
     M_out = jac(np.zeros(2), -0.3, 0.4) + np.eye(2)
     assert np.max(np.abs(np.linalg.eigvals(M_in))) < 1 < np.min(np.abs(np.linalg.eigvals(M_out)))
+
+
+def test_system_flowmap_bad_input():
+    focus, mathieu = compile_system(FOCUS), compile_system(MATHIEU)
+    with pytest.raises(CaseError, match="system: focus is autonomous"):
+        SystemFlowMap(focus, "p1")
+    with pytest.raises(CaseError, match="duration: must be a positive finite number"):
+        SystemFlowMap(focus, "p1", duration=0.0)
+    with pytest.raises(CaseError, match="duration: mathieu is forced"):
+        SystemFlowMap(mathieu, "delta", duration=1.0)
+    with pytest.raises(CaseError, match="parameter: must be a parameter name or a pair"):
+        SystemFlowMap(focus, ("p1", "p2", "s"), duration=1.0)
+    with pytest.raises(CaseError, match="parameter: 'q' is not a parameter of focus"):
+        SystemFlowMap(focus, ("p1", "q"), duration=1.0)

@@ -277,8 +277,10 @@ def continue_neimark_sacker(residual: Residual2, jacobian, u0, p1_0: float, p2_0
 def flowmap_functions(flowmap):
     """(residual, jacobian, dfdp1, dfdp2) of a flow map whose parameter is the pair (p1, p2).
 
-    The flow map (e.g. :class:`~gearbif.periodic.OdeFlowMap` with
-    ``args_builder(p)`` and ``period(p)`` taking ``p = (p1, p2)``) gives
+    The flow map (e.g. :class:`~gearbif.periodic.system_flowmap.SystemFlowMap` of a
+    user system with the pair of parameter names ``(p1, p2)``, or
+    :class:`~gearbif.periodic.OdeFlowMap` with ``args_builder(p)`` and
+    ``period(p)`` taking ``p = (p1, p2)``) gives
     F = P(u) - u and F_u = M - I, the parameter derivatives by central
     differences of two flows without the monodromy; one-point cache.
     """

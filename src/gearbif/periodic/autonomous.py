@@ -1,4 +1,4 @@
-"""The flow of an autonomous jitted system over a free duration (limit cycles, equilibria).
+"""The flow of an autonomous user system over a free duration (limit cycles, equilibria).
 
 An autonomous system :math:`\\dot x = f(x; p)` has no forcing period: a periodic
 orbit (limit cycle) has an unknown period T, so the map to integrate is
@@ -8,25 +8,34 @@ orbit (limit cycle) has an unknown period T, so the map to integrate is
            \\frac{\\partial \\varphi_T}{\\partial T} = f(\\varphi_T(x)),
 
 with M the solution at T of the variational equations :math:`\\dot V = J V`,
-:math:`V(0) = I` (J = f_x from the system's Jacobian product). The same
-object gives :math:`f` and :math:`J` at a point, which is all an equilibrium
-branch needs (:mod:`gearbif.continuation.equilibria`).
+:math:`V(0) = I` (J = f_x from the system's Jacobian product, analytic when
+the system gives one, else its central-difference default). The same object
+gives :math:`f` and :math:`J` at a point, which is all an equilibrium branch
+needs (:mod:`gearbif.continuation.equilibria`).
 
-The system is the generic dispatcher pair of
-:func:`gearbif.integrate.generic.ode_flow`: ``rhs(t, y, mode, args, out)`` and
-``jvp(t, y, mode, args, V, out)`` (J @ V); t is passed but must not matter.
+The system is a :class:`gearbif.systems.System` without a forcing period (or
+its :class:`~gearbif.systems.CompiledSystem`), integrated by
+:func:`gearbif.integrate.system_flow.system_flow` on the integrator kernel
+shared by all user systems: a new system compiles only its own small
+functions. Events are integrated like those of a forced system (switching
+with the saltation matrix of the field jump, resets of impacts); the mode at
+the start of every integration is the side of each surface at x (the tests of
+limit cycles cover smooth systems only).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
-from ..integrate.generic import ode_flow
+from ..integrate.flow import check_method
+from ..integrate.system_flow import system_flow
 from ..kernels import rk
 from ..model.case import CaseError
+from ..systems import CompiledSystem, System, compile_system
 from .flowmap import FlowCounters
 
 __all__ = ["AutonomousFlow", "CycleFlow"]
@@ -56,22 +65,24 @@ class CycleFlow:
 
 
 class AutonomousFlow:
-    """Flow, vector field and Jacobian of an autonomous jitted system at parameter p.
+    """Flow, vector field and Jacobian of an autonomous user system at parameter p.
 
     Parameters
     ----------
-    rhs, jvp : numba dispatchers
-        ``rhs(t, y, mode, args, out)`` and ``jvp(t, y, mode, args, V, out)``;
-        ``jvp`` is required (monodromy and Jacobian).
-    args_builder : callable ``p -> args``
-        The numba-typable ``args`` at parameter value p (p may be a tuple for
-        two-parameter problems).
-    n : int
-        State dimension.
+    system : System or CompiledSystem
+        An autonomous system (no ``forcing_frequency`` / ``forcing_period``);
+        a System is compiled (:func:`gearbif.systems.compile_system`).
+    parameter : str
+        Name of the continuation parameter p: one of the system's parameters,
+        or, with ``parameters_at``, the label of p in results.
+    values : dict, optional
+        Values of the other parameters (default: the system's defaults).
+    parameters_at : callable ``p -> {name: value}``, optional
+        The parameter values that depend on p (p may then be anything,
+        e.g. a tuple for two-parameter problems), applied over ``values``;
+        default ``{parameter: p}``.
     rtol, atol : float
         Integration tolerances (the monodromy is included in the error control).
-    parameter : str
-        Name of p (documentation and results).
     state_scale : float
         Typical state magnitude (floor of relative Newton tolerances).
     method : ``"dp5"`` or ``"dop853"``.
@@ -79,27 +90,51 @@ class AutonomousFlow:
         Step budget of one integration.
     """
 
-    def __init__(self, rhs, jvp, args_builder, n: int, *, rtol: float = 1e-10,
-                 atol: float = 1e-12, parameter: str = "p", state_scale: float = 1.0,
-                 method: str = "dop853", max_steps: int = 10_000_000):
-        if jvp is None:
-            raise CaseError("jvp: an autonomous flow needs the Jacobian product (got None)")
-        if not callable(args_builder):
-            raise CaseError("args_builder: must be callable p -> args")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise CaseError(f"n: must be a positive integer, got {n!r}")
+    def __init__(self, system, parameter: str, values: dict | None = None, *,
+                 parameters_at: Callable | None = None, rtol: float = 1e-10,
+                 atol: float = 1e-12, state_scale: float = 1.0, method: str = "dop853",
+                 max_steps: int = 10_000_000):
+        if not isinstance(system, (System, CompiledSystem)):
+            raise CaseError(f"system: must be a gearbif.systems.System or CompiledSystem, "
+                            f"got {type(system).__name__}")
+        desc = system if isinstance(system, System) else system.system
+        if not desc.autonomous:
+            raise CaseError(f"system: {desc.name} is forced (it has a forcing period); its "
+                            f"periodic orbits are fixed points of "
+                            f"gearbif.periodic.system_flowmap.SystemFlowMap")
+        if not isinstance(parameter, str) or not parameter:
+            raise CaseError(f"parameter: must be a non-empty string, got {parameter!r}")
+        if parameters_at is None:
+            desc.index(parameter)                  # CaseError naming the parameters
+        elif not callable(parameters_at):
+            raise CaseError("parameters_at: must be callable p -> {name: value}")
         for name, v in (("rtol", rtol), ("atol", atol), ("state_scale", state_scale)):
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise CaseError(f"{name}: must be a positive finite number, got {v!r}")
-        self.rhs, self.jvp, self.args_builder = rhs, jvp, args_builder
-        self.n = int(n)
+        check_method(method)
+        self.values = dict(values or {})
+        self.base = desc.params(self.values)
+        self.csys = compile_system(system) if isinstance(system, System) else system
+        self.parameters_at = parameters_at
+        self.n = desc.n
         self.rtol, self.atol = float(rtol), float(atol)
-        self.parameter = str(parameter)
+        self.parameter = parameter
         self.state_scale = float(state_scale)
         self.method = method
         self.max_steps = int(max_steps)
         self.counters = FlowCounters()
-        self._mode = np.zeros(1, dtype=np.int64)
+
+    def args(self, p) -> np.ndarray:
+        """The system's parameter array at p (user units)."""
+        if self.parameters_at is None:
+            out = self.base.copy()
+            out[self.csys.system.index(self.parameter)] = float(p)
+            return out
+        return self.csys.system.params({**self.values, **self.parameters_at(p)})
+
+    def parameters(self, p) -> dict:
+        """All parameter values at p, by name."""
+        return self.csys.system.as_dict(self.args(p))
 
     def tolerances(self) -> dict:
         return {"rtol": self.rtol, "atol": self.atol, "method": self.method}
@@ -111,17 +146,16 @@ class AutonomousFlow:
         return x
 
     def field(self, x, p) -> np.ndarray:
-        """f(x; p)."""
-        x = self._state(x)
-        out = np.empty(self.n)
-        self.rhs(0.0, x, self._mode, self.args_builder(p), out)
-        return out
+        """f(x; p) (in the mode of x)."""
+        return self.csys.field(0.0, self._state(x), self.args(p))
 
     def jacobian(self, x, p) -> np.ndarray:
-        """J = f_x(x; p) (the Jacobian product applied to the identity)."""
+        """J = f_x(x; p) (the Jacobian product applied to the identity, in the mode of x)."""
         x = self._state(x)
+        args = self.args(p)
         out = np.empty((self.n, self.n))
-        self.jvp(0.0, x, self._mode, self.args_builder(p), np.eye(self.n), out)
+        self.csys.fields.jvp(0.0, x, self.csys.initial_mode(0.0, x, args), args,
+                             np.eye(self.n), out)
         return out
 
     def __call__(self, x, T: float, p, with_monodromy: bool = True,
@@ -133,22 +167,24 @@ class AutonomousFlow:
             return CycleFlow(np.full(self.n, np.nan), None, np.full(self.n, np.nan),
                              np.empty((0, self.n)), False,
                              f"period: must be positive and finite, got {T}")
-        args = self.args_builder(p)
+        args = self.args(p)
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
         t_out = np.linspace(0.0, T, samples) if samples > 0 else None
-        V0 = np.eye(self.n) if with_monodromy else np.empty((self.n, 0))
         wall = time.perf_counter()
-        fr = ode_flow(self.rhs, args, x, 0.0, T, jvp=self.jvp, V0=V0, var_error=True,
-                      rtol=self.rtol, atol=self.atol, max_steps=self.max_steps, counters=cnt,
-                      t_out=t_out, method=self.method)
+        fr = system_flow(self.csys, args, x, 0.0, T,
+                         V0=np.eye(self.n) if with_monodromy else None, rtol=self.rtol,
+                         atol=self.atol, max_steps=self.max_steps, counters=cnt, t_out=t_out,
+                         method=self.method)
         seconds = time.perf_counter() - wall
         self.counters.add(cnt, with_monodromy, seconds)
         ok = fr.ok and fr.t_end >= T * (1 - 1e-12) and bool(np.all(np.isfinite(fr.y_end)))
         msg = "ok" if ok else (fr.message if not fr.ok else
                                "the integration stopped early or the state is not finite")
-        f_end = self.field(fr.y_end, p) if ok else np.full(self.n, np.nan)
+        f_end = (self.csys.field(T, fr.y_end, args, fr.mode_end) if ok
+                 else np.full(self.n, np.nan))
         return CycleFlow(fr.y_end.copy(), fr.V_end.copy() if with_monodromy else None, f_end,
                          fr.y_out.copy() if samples > 0 else np.empty((0, self.n)), ok, msg,
                          {"rhs_evaluations": int(cnt[rk.C_NFEV]),
                           "jacobian_products": int(cnt[rk.C_NJVP]),
-                          "steps": int(cnt[rk.C_NSTEP]), "seconds": seconds})
+                          "steps": int(cnt[rk.C_NSTEP]), "seconds": seconds,
+                          "resets": fr.resets})

@@ -7,6 +7,14 @@ variational matrix carried through every switching event (saltation of the
 field jump, in the kernel) and every reset (saltation of the impact,
 :func:`gearbif.integrate.system_flow.reset_saltation`). The initial mode is the
 side of every switching surface at the start point.
+
+The continuation parameter may be a pair of parameter names (p is then the
+pair of their values: two-parameter curves,
+:func:`gearbif.continuation.multiplier_curves.flowmap_functions`). An
+autonomous system has no forcing period: with ``duration`` = τ the map is its
+time-τ map :math:`x \\mapsto \\varphi_\\tau(x)` (e.g. the time-1 map of a focus);
+its limit cycles, whose period is unknown, belong to
+:class:`gearbif.periodic.autonomous.AutonomousFlow`.
 """
 
 from __future__ import annotations
@@ -29,8 +37,8 @@ class SystemFlowMap(FlowMap):
     Parameters
     ----------
     csys : CompiledSystem
-    parameter : str
-        Name of the continuation parameter p.
+    parameter : str or pair of str
+        Name of the continuation parameter p (a pair: p is the pair of values).
     values : dict, optional
         Values of the other parameters (default: the system's defaults).
     period_k : int
@@ -43,23 +51,41 @@ class SystemFlowMap(FlowMap):
     method : "dp5" or "dop853"
     max_resets : int
         Impacts allowed per period (more: the evaluation fails, chattering).
+    duration : float, optional
+        For an autonomous system only: the return time τ of the map (the
+        "forcing period" of the time-τ map).
     """
 
     autonomous = False
 
-    def __init__(self, csys, parameter: str, values: dict | None = None, *, period_k: int = 1,
+    def __init__(self, csys, parameter: str | tuple, values: dict | None = None, *, period_k: int = 1,
                  t0: float = 0.0, rtol: float = 1e-11, atol: float = 1e-13,
                  state_scale: float = 1.0, method: str = "dp5", max_steps: int = 10_000_000,
-                 max_resets: int = 10_000):
+                 max_resets: int = 10_000, duration: float | None = None):
         super().__init__()
         system = csys.system
-        if system.autonomous:
+        if system.autonomous and duration is None:
             raise CaseError(f"system: {system.name} is autonomous (no forcing period); "
-                            f"its periodic orbits are limit cycles")
+                            f"its periodic orbits are limit cycles "
+                            f"(gearbif.periodic.AutonomousFlow), or give duration for its "
+                            f"time-duration map")
+        if duration is not None:
+            if not system.autonomous:
+                raise CaseError(f"duration: {system.name} is forced; its map lasts its "
+                                f"forcing period")
+            if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
+                    or not (np.isfinite(duration) and duration > 0):
+                raise CaseError(f"duration: must be a positive finite number, got {duration!r}")
+        self.duration = None if duration is None else float(duration)
         if isinstance(period_k, bool) or not isinstance(period_k, (int, np.integer)) \
                 or period_k < 1:
             raise CaseError(f"period_k: must be a positive integer, got {period_k!r}")
-        self.index = system.index(parameter)
+        names = ((parameter,) if isinstance(parameter, str)
+                 else tuple(parameter) if isinstance(parameter, (tuple, list)) else ())
+        if not 1 <= len(names) <= 2 or not all(isinstance(k, str) for k in names):
+            raise CaseError(f"parameter: must be a parameter name or a pair of them, "
+                            f"got {parameter!r}")
+        self.index = np.array([system.index(k) for k in names], dtype=np.int64)
         self.csys = csys
         self.base = system.params(values)
         self.n = system.n
@@ -76,13 +102,15 @@ class SystemFlowMap(FlowMap):
     def args(self, p: float) -> np.ndarray:
         """The parameter array at continuation parameter value p."""
         out = self.base.copy()
-        out[self.index] = float(p)
+        out[self.index] = np.asarray(p, dtype=np.float64).reshape(self.index.shape)
         return out
 
     def parameters(self, p: float) -> dict:
         return self.csys.system.as_dict(self.args(p))
 
     def forcing_period(self, p: float) -> float:
+        if self.duration is not None:
+            return self.duration
         return self.csys.system.period(self.args(p))
 
     def period(self, p: float) -> float:
