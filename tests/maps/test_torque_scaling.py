@@ -9,7 +9,10 @@ from gearbif.maps.grid import MapGrid
 from gearbif.maps.point import MapOptions
 from gearbif.model import load_case
 
-BASE = dict(verdict=VerdictOptions(transient_periods=100, record_periods=20, rtol=1e-10))
+# these tests check the scaling law and contact measures, not verdicts: a small evidence
+# budget (a point it cannot resolve is undetermined, which is all these tests need)
+BASE = dict(verdict=VerdictOptions(transient_periods=100, max_periods=150, record_periods=20,
+                                   rtol=1e-10))
 
 
 def _maps(tmp_path, name, freq, torque):
@@ -70,7 +73,8 @@ def test_load_dependent_map_boundaries_move_with_torque_and_the_report_says_so(t
 
     case = load_case("example-load-dependent")
     grid = MapGrid.from_specs(case, torque="300:1130:2", mesh_frequency="2100:2500:3")
-    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(record_periods=30)),
+    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(max_periods=150,
+                                                                       record_periods=30)),
                       tmp_path / "m", workers=0, progress=False)
     loss = {(p["torque"], p["mesh_frequency_hz"]): max(p["contact_loss"].values())
             for p in res.points if p["direction"] == "up"}
