@@ -74,6 +74,30 @@ class ForcedDynamics(ABC):
         self.counters["rhs_evaluations"] += int(cnt[codes.C_NFEV])
         self.counters["seconds"] += float(seconds)
 
+    def _tangent_buffers(self, periods: int) -> tuple:
+        """Outputs of a Benettin kernel over ``periods`` chunks of one tangent vector:
+        end state, log growth, history and the state at each chunk's end (NaN if not reached)."""
+        return (np.empty(self.n), np.zeros((periods, 1)), np.zeros((periods, 1)),
+                np.full((periods, self.n), np.nan))
+
+    @staticmethod
+    def _tangent_block(code: int, done: int, log_r: np.ndarray, y_chunks: np.ndarray) -> tuple:
+        """(ok, chunks done, states, log growth per chunk, message) of a Benettin kernel run."""
+        done = max(int(done), 0)
+        message = "ok" if code >= 0 else STATUS_TEXT.get(code, f"status {code}")
+        return code >= 0, done, y_chunks[:done], log_r[:done, 0], message
+
+    def _finish_block(self, cnt, done: int, tangent: bool, seconds: float, ok: bool, end,
+                      states: np.ndarray, growth, message: str) -> Block:
+        """Count the block, move to its end state (the last state reached if it failed)."""
+        self._count(cnt, done, tangent, seconds)
+        self.periods += done
+        if ok:
+            self.state = np.ascontiguousarray(end, dtype=float).copy()
+        elif done:
+            self.state = states[-1].copy()
+        return Block(states, growth, ok, message)
+
     @abstractmethod
     def advance(self, periods: int, tangent: bool) -> Block:
         """Integrate ``periods`` forcing periods from the current state (it moves on)."""
@@ -160,19 +184,12 @@ class GearDynamics(ForcedDynamics):
         cnt = np.zeros(codes.N_COUNTERS, dtype=np.int64)
         wall = time.perf_counter()
         if tangent:
-            y_end = np.empty(self.n)
-            log_r = np.zeros((periods, 1))
-            hist = np.zeros((periods, 1))
-            y_chunks = np.full((periods, self.n), np.nan)
+            end, log_r, hist, y_chunks = self._tangent_buffers(periods)
             ev_dir = np.zeros(2 * self.model.n_mesh, dtype=np.int64)
             t_end, code, done = benettin_qr_gear(
                 self.args, float(self.tau), 0.0, self.state, self.mode, self.tangent, 1.0,
-                periods, 0, self.ctrl, ev_dir, y_end, log_r, hist, y_chunks, cnt)
-            ok = code >= 0
-            done = max(int(done), 0)
-            states, growth = y_chunks[:done], log_r[:done, 0]
-            message = "ok" if ok else STATUS_TEXT.get(code, f"status {code}")
-            end = y_end
+                periods, 0, self.ctrl, ev_dir, end, log_r, hist, y_chunks, cnt)
+            ok, done, states, growth, message = self._tangent_block(code, done, log_r, y_chunks)
         else:
             tau_out = self.tau + np.arange(1, periods + 1, dtype=float)
             fr = gear_flow(self.model, self.args, self.state, float(self.tau),
@@ -186,14 +203,9 @@ class GearDynamics(ForcedDynamics):
             message = fr.message
             end = fr.y_end
             self.mode = fr.mode_end
-        self._count(cnt, done, tangent, time.perf_counter() - wall)
-        self.periods += done
         self.tau += done
-        if ok:
-            self.state = np.ascontiguousarray(end, dtype=float).copy()
-        elif done:
-            self.state = states[-1].copy()
-        return Block(states, growth, ok, message)
+        return self._finish_block(cnt, done, tangent, time.perf_counter() - wall, ok, end,
+                                  states, growth, message)
 
     def shoot_from(self, k: int, x0: np.ndarray) -> PeriodicOrbit:
         orbit = gear_periodic_orbit(self.model, self.f, self.T, period=int(k),
@@ -272,19 +284,12 @@ class ForcedSystemDynamics(ForcedDynamics):
         cnt = np.zeros(codes.N_COUNTERS, dtype=np.int64)
         wall = time.perf_counter()
         if tangent:
-            y_end = np.empty(self.n)
-            log_r = np.zeros((periods, 1))
-            hist = np.zeros((periods, 1))
-            y_chunks = np.full((periods, self.n), np.nan)
+            end, log_r, hist, y_chunks = self._tangent_buffers(periods)
             t_end, code, done = benettin_qr(
                 self.rhs, self.jvp, no_events, no_event_grad, no_on_event, self.args,
                 float(self.t), 0.0, self.state, self.mode, self.tangent, T, periods, 0,
-                self.ctrl, np.zeros(0, dtype=np.int64), y_end, log_r, hist, y_chunks, cnt)
-            ok = code >= 0
-            done = max(int(done), 0)
-            states, growth = y_chunks[:done], log_r[:done, 0]
-            message = "ok" if ok else STATUS_TEXT.get(code, f"status {code}")
-            end = y_end
+                self.ctrl, np.zeros(0, dtype=np.int64), end, log_r, hist, y_chunks, cnt)
+            ok, done, states, growth, message = self._tangent_block(code, done, log_r, y_chunks)
         else:
             t_out = self.t + T * np.arange(1, periods + 1, dtype=float)
             fr = ode_flow(self.rhs, self.args, self.state, self.t, self.t + periods * T,
@@ -293,14 +298,9 @@ class ForcedSystemDynamics(ForcedDynamics):
             ok = fr.ok
             done = periods if ok else int(np.searchsorted(t_out, fr.t_end, side="right"))
             states, growth, message, end = fr.y_out[:done].copy(), None, fr.message, fr.y_end
-        self._count(cnt, done, tangent, time.perf_counter() - wall)
-        self.periods += done
         self.t += done * T
-        if ok:
-            self.state = np.ascontiguousarray(end, dtype=float).copy()
-        elif done:
-            self.state = states[-1].copy()
-        return Block(states, growth, ok, message)
+        return self._finish_block(cnt, done, tangent, time.perf_counter() - wall, ok, end,
+                                  states, growth, message)
 
     def _flowmap(self, k: int) -> OdeFlowMap:
         args = self.args
