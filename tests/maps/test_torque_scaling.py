@@ -13,6 +13,9 @@ from gearbif.model import load_case
 # budget (a point it cannot resolve is undetermined, which is all these tests need)
 BASE = dict(verdict=VerdictOptions(transient_periods=100, max_periods=150, record_periods=20,
                                    rtol=1e-10))
+# the load-dependent maps need only the recorded RMS and contact fractions: no shooting and
+# no evidence budget (their points are undetermined, which is not what these tests check)
+RECORD_ONLY = dict(transient_periods=100, shooting=False, max_periods=0)
 
 
 def _maps(tmp_path, name, freq, torque):
@@ -55,7 +58,9 @@ def test_scaled_rows_equal_computed_rows(tmp_path):
 def test_load_dependent_case_is_computed_not_scaled(tmp_path):
     case = load_case("example-load-dependent")
     grid = MapGrid.from_specs(case, torque="500:1130:2", mesh_frequency="2000:2100:2")
-    res = compute_map(case, grid, MapOptions(**BASE), tmp_path / "m", workers=0, progress=False)
+    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(**RECORD_ONLY,
+                                                                    record_periods=20)),
+                      tmp_path / "m", workers=0, progress=False)
     scaling = res.counters["torque_scaling"]
     assert scaling["reference_torque"] is None
     assert "stiffness depends on torque" in scaling["reasons"]
@@ -73,7 +78,7 @@ def test_load_dependent_map_boundaries_move_with_torque_and_the_report_says_so(t
 
     case = load_case("example-load-dependent")
     grid = MapGrid.from_specs(case, torque="300:1130:2", mesh_frequency="2100:2500:3")
-    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(max_periods=150,
+    res = compute_map(case, grid, MapOptions(verdict=VerdictOptions(**RECORD_ONLY,
                                                                        record_periods=30)),
                       tmp_path / "m", workers=0, progress=False)
     loss = {(p["torque"], p["mesh_frequency_hz"]): max(p["contact_loss"].values())
