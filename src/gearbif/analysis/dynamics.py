@@ -74,6 +74,13 @@ class ForcedDynamics(ABC):
         self.counters["rhs_evaluations"] += int(cnt[codes.C_NFEV])
         self.counters["seconds"] += float(seconds)
 
+    def _count_shooting(self, c) -> None:
+        """Add a shooting's cost (its flow-map counters) to this trajectory's counters."""
+        self.counters["shooting_flow_maps"] += int(c.get("flow_evaluations", 0))
+        self.counters["shooting_monodromies"] += int(c.get("monodromy_evaluations", 0))
+        self.counters["rhs_evaluations"] += int(c.get("rhs_evaluations", 0))
+        self.counters["seconds"] += float(c.get("seconds", 0.0))
+
     def _tangent_buffers(self, periods: int) -> tuple:
         """Outputs of a Benettin kernel over ``periods`` chunks of one tangent vector:
         end state, log growth, history and the state at each chunk's end (NaN if not reached)."""
@@ -212,11 +219,7 @@ class GearDynamics(ForcedDynamics):
                                     initial=np.asarray(x0, dtype=float), transient_periods=0,
                                     rtol=self.shooting_rtol,
                                     options=ShootingOptions(max_iter=12))
-        c = orbit.counters
-        self.counters["shooting_flow_maps"] += int(c.get("flow_evaluations", 0))
-        self.counters["shooting_monodromies"] += int(c.get("monodromy_evaluations", 0))
-        self.counters["rhs_evaluations"] += int(c.get("rhs_evaluations", 0))
-        self.counters["seconds"] += float(c.get("seconds", 0.0))
+        self._count_shooting(orbit.counters)
         return orbit
 
     def orbit_points(self, orbit: PeriodicOrbit) -> np.ndarray:
@@ -314,11 +317,7 @@ class ForcedSystemDynamics(ForcedDynamics):
     def shoot_from(self, k: int, x0: np.ndarray) -> PeriodicOrbit:
         fm = self._flowmap(k)
         orbit = find_periodic_orbit(fm, x0, 0.0, ShootingOptions(max_iter=15))
-        c = fm.counters.snapshot()
-        self.counters["shooting_flow_maps"] += int(c["flow_evaluations"])
-        self.counters["shooting_monodromies"] += int(c["monodromy_evaluations"])
-        self.counters["rhs_evaluations"] += int(c["rhs_evaluations"])
-        self.counters["seconds"] += float(c["seconds"])
+        self._count_shooting(fm.counters.snapshot())
         return orbit
 
     def orbit_points(self, orbit: PeriodicOrbit) -> np.ndarray:
