@@ -75,7 +75,7 @@ class Problem:
     def _build(self):
         G = self.model.arrays
         (minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref, b, kbar, kc, ks, ebar,
-         ec, es, cs) = tuple(np.ascontiguousarray(a) for a in G)
+         ec, es, cs, slow, fast, fpos) = tuple(np.ascontiguousarray(a) for a in G)
         par = self.args[1].copy()
         nh = self.args[2].shape[0]
         nm = self.model.n_mesh
@@ -84,7 +84,7 @@ class Problem:
         @njit
         def rhs_into(t, y, out, work, mode):
             GG = gk.GearArrays(minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref,
-                               b, kbar, kc, ks, ebar, ec, es, cs)
+                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos)
             a = (GG, par, work)
             gk.gear_mode_from_state(t, y, a, mode)
             gk.gear_rhs(t, y, mode, a, out)
@@ -92,7 +92,7 @@ class Problem:
         @njit
         def jac_into(t, y, out, work, mode):
             GG = gk.GearArrays(minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref,
-                               b, kbar, kc, ks, ebar, ec, es, cs)
+                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos)
             a = (GG, par, work)
             gk.gear_mode_from_state(t, y, a, mode)
             gk.gear_jacobian(t, y, mode, a, out)

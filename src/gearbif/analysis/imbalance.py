@@ -258,6 +258,9 @@ def bearing_force(model, q: np.ndarray, v: np.ndarray, body: str, *, dt: float =
     if C_d is None:
         C_d = distributed_damping(model, torque)
     blk = np.zeros((2, 2))
+    if C_d.shape[0] != len(names):      # condensed coordinates: C_d is on all free ones
+        keep = np.asarray(model.state_index)
+        C_d = C_d[np.ix_(keep, keep)]
     for a, ia in enumerate((ix, iy)):
         for c, ic in enumerate((ix, iy)):
             if ia is not None and ic is not None:
@@ -280,7 +283,7 @@ def static_bearing_forces(model, torque: float | None = None) -> dict:
     """{body: (F_x, F_y)} [N] on the central bearings at the static equilibrium."""
     n = model.n
     y = model.equilibrium_state(torque)
-    q = (y[:n] + model.equilibrium.q)[None, :]
+    q = (y[:n] + model.q_ref)[None, :]
     v = np.zeros_like(q)
     return {b: bearing_force(model, q, v, b, torque=torque).force[0] for b in CENTRAL_BODIES}
 

@@ -422,12 +422,14 @@ def gear_damping_trace(model, torque: float | None = None, contact_fraction=None
         when the model has switched mesh dampers; default 1).
     """
     parts = model.at_torque(torque) if hasattr(model, "at_torque") else model
-    minv = 1.0 / parts.lin.mass
-    tr = -float(np.sum(np.diag(parts.damping) * minv))
+    # the state's coordinates: condensed ones carry no velocity (their damping drops out)
+    keep = np.asarray(parts.arrays.slow)
+    minv = 1.0 / parts.lin.mass[keep]
+    tr = -float(np.sum(np.diag(parts.damping)[keep] * minv))
     cs = np.asarray(parts.damping_switch, dtype=float)
     if np.any(cs != 0.0):
         phi = np.ones(model.n_mesh) if contact_fraction is None else np.asarray(contact_fraction, float)
         if phi.shape != (model.n_mesh,):
             raise CaseError(f"contact_fraction: expected {model.n_mesh} values, got shape {phi.shape}")
-        tr -= float(np.sum(phi * cs * ((parts.lin.w ** 2) @ minv)))
+        tr -= float(np.sum(phi * cs * ((parts.lin.w[:, keep] ** 2) @ minv)))
     return tr

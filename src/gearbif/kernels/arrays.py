@@ -1,6 +1,8 @@
 """The flat arrays of an assembled gear model, as the numba kernels take them.
 
-A plain named tuple of numpy arrays, defined apart from the kernels (no numba
+All arrays are on the model's n free coordinates; the kernel state holds the
+``slow`` ones (all of them unless some are condensed, see
+:mod:`gearbif.kernels.gear_condense`). A plain named tuple of numpy arrays, defined apart from the kernels (no numba
 here) so that assembling and checking a model (``gearbif case check``) does not
 load numba.
 """
@@ -30,5 +32,22 @@ GearArrays = namedtuple(
         "ec",        # (nm, He) phase-rotated TE cos coefficients [m]
         "es",        # (nm, He) phase-rotated TE sin coefficients [m]
         "cswitch",   # (nm,) mesh dampers acting only in contact [N s/m]
+        "slow",      # (ns,) int64 coordinates in the kernel state (all n without condensation)
+        "fast",      # (nf,) int64 coordinates condensed quasi-statically (not in the state)
+        "fpos",      # (n,) int64 position of each coordinate in ``fast``, -1 if not condensed
     ],
 )
+
+
+def condensation_scratch_size(n: int, ns: int, nf: int) -> int:
+    """Floats of scratch the condensed kernels need after the full kernels' region.
+
+    State expansion yf and its field (2n each), the factored matrix A (nf^2), a
+    right-hand side (nf), an event gradient (n), then for Jacobian products on
+    up to 2 ns + 1 columns the condensed rows X (nf per column) and the expanded
+    columns and products (2n per column each). 0 without condensation.
+    """
+    if nf == 0:
+        return 0
+    ncol = 2 * ns + 1
+    return 4 * n + nf * nf + nf + n + (nf + 4 * n) * ncol

@@ -31,68 +31,13 @@ from numba import njit
 
 from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
 
-TWO_PI = 2.0 * np.pi
-
-
-@njit(cache=True, inline="always")
-def _harmonics(t, work, nh):
-    """work[h] = cos(2 pi (h+1) tau), work[nh + h] = sin(2 pi (h+1) tau) (angle-addition recurrence)."""
-    c1 = np.cos(TWO_PI * t)
-    s1 = np.sin(TWO_PI * t)
-    c, s = c1, s1
-    for h in range(nh):
-        work[h] = c
-        work[nh + h] = s
-        c, s = c * c1 - s * s1, s * c1 + c * s1
-
-
-@njit(cache=True, inline="always")
-def _series(mean, cc, ss, m, work, nh):
-    """mean + sum_h cc[m, h] cos(2 pi (h+1) tau) + ss[m, h] sin(2 pi (h+1) tau) (harmonics in work)."""
-    val = mean
-    for h in range(cc.shape[1]):
-        val += cc[m, h] * work[h] + ss[m, h] * work[nh + h]
-    return val
-
-
-@njit(cache=True, inline="always")
-def _series_dt(cc, ss, m, work, nh):
-    """d/dtau of the series of row m (harmonics in work)."""
-    val = 0.0
-    for h in range(cc.shape[1]):
-        val += TWO_PI * (h + 1.0) * (ss[m, h] * work[h] - cc[m, h] * work[nh + h])
-    return val
-
-
-@njit(cache=True, inline="always")
-def _deflection(dref, w, idx, m, z):
-    """Delta_m = Delta_ref,m + w_m . z (at most six terms)."""
-    d = dref[m]
-    for j in range(6):
-        d += w[m, j] * z[idx[m, j]]
-    return d
-
-
-@njit(cache=True, inline="always")
-def dead_zone(d, b, s):
-    """g(D) for the contact state s (b = 0: linear)."""
-    if b == 0.0:
-        return d
-    if s > 0:
-        return d - b
-    if s < 0:
-        return d + b
-    return 0.0
-
-
-# reassociation lets LLVM vectorise the dense products; no NaN/inf assumptions
-FAST = {"reassoc", "contract", "nsz"}
+from . import gear_condense as gc
+from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_dt, dead_zone  # noqa: F401
 
 
 @njit(cache=True, fastmath=FAST)
-def gear_rhs(t, y, mode, args, out):
-    """Vector field dy/dtau of the gear model (see module docstring)."""
-    G, par, work = args
+def _rhs_full(t, y, mode, G, par, work, out):
+    """Vector field on all model coordinates (y has 2n entries)."""
     has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
@@ -127,7 +72,7 @@ def gear_rhs(t, y, mode, args, out):
 
 
 @njit(cache=True, fastmath=FAST)
-def gear_jvp(t, y, mode, args, V, out):
+def _jvp_full(t, mode, G, par, work, V, out):
     """out = J V with J = d(gear_rhs)/dy (exact for the given contact state).
 
     J does not depend on y inside one contact state (the system is affine in
@@ -145,7 +90,6 @@ def gear_jvp(t, y, mode, args, V, out):
     ``work[2 max(H, He):]`` when the caller's buffer is long enough
     (:meth:`gearbif.model.gear_model.GearModel.args`), else it is allocated.
     """
-    G, par, work = args
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
     f = par[0]
@@ -202,6 +146,138 @@ def gear_jvp(t, y, mode, args, V, out):
 
 
 @njit(cache=True)
+def _state_scratch(G, work, nh):
+    """Views of the condensation scratch (see :mod:`gear_condense`): yf, of, A, r, g."""
+    n = G.minv.shape[0]
+    nf = G.fast.shape[0]
+    o = gc.base_offset(G, nh)
+    yf = work[o:o + 2 * n]
+    of = work[o + 2 * n:o + 4 * n]
+    A = work[o + 4 * n:o + 4 * n + nf * nf]
+    r = work[o + 4 * n + nf * nf:o + 4 * n + nf * nf + nf]
+    g = work[o + 4 * n + nf * nf + nf:o + 5 * n + nf * nf + nf]
+    return yf, of, A, r, g
+
+
+@njit(cache=True)
+def _reduced_rows(G, full, out):
+    """out (2 ns) = the slow rows of a full (2n) vector."""
+    n = G.minv.shape[0]
+    ns = G.slow.shape[0]
+    for i in range(ns):
+        out[i] = full[G.slow[i]]
+        out[ns + i] = full[n + G.slow[i]]
+
+
+@njit(cache=True)
+def gear_rhs(t, y, mode, args, out):
+    """Vector field dy/dtau of the gear model (see module docstring).
+
+    With condensed coordinates (``G.fast``) the state holds the slow ones
+    only; see :mod:`gearbif.kernels.gear_condense`.
+    """
+    G, par, work = args
+    if G.fast.shape[0] == 0:
+        _rhs_full(t, y, mode, G, par, work, out)
+        return
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    # fresh arrays: views of ``work`` would alias the harmonics and defeat vectorisation
+    ye = np.empty(yf.shape[0])
+    oe = np.empty(yf.shape[0])
+    gc.expand_state(t, y, mode, G, par, work, nh, ye, A, r)
+    _rhs_full(t, ye, mode, G, par, work, oe)
+    _reduced_rows(G, oe, out)
+
+
+@njit(cache=True)
+def gear_jvp(t, y, mode, args, V, out):
+    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`_jvp_full`)."""
+    G, par, work = args
+    if G.fast.shape[0] == 0:
+        _jvp_full(t, mode, G, par, work, V, out)
+        return
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    n = G.minv.shape[0]
+    ns = G.slow.shape[0]
+    nf = G.fast.shape[0]
+    ncol = V.shape[1]
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    gc.condensed_matrix(G, mode, work, nh, A)
+    # fresh arrays: views of ``work`` would alias the harmonics and defeat vectorisation
+    X = np.empty((nf, ncol))
+    Vf = np.empty((2 * n, ncol))
+    Of = np.empty((2 * n, ncol))
+    gc.expand_columns(G, mode, work, nh, V, Vf, A, X)
+    _jvp_full(t, mode, G, par, work[:gc.base_offset(G, nh)], Vf, Of)
+    for i in range(ns):
+        a, b, c, d = out[i], Of[G.slow[i]], out[ns + i], Of[n + G.slow[i]]
+        for q in range(ncol):
+            a[q] = b[q]
+            c[q] = d[q]
+
+
+@njit(cache=True)
+def gear_events(t, y, mode, args, out):
+    """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
+    G, par, work = args
+    if G.fast.shape[0] == 0:
+        _events_full(t, y, mode, G, par, work, out)
+        return
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    gc.expand_state(t, y, mode, G, par, work, nh, yf, A, r)
+    _events_full(t, yf, mode, G, par, work, out)
+
+
+@njit(cache=True)
+def gear_event_grad(i, t, y, mode, args, grad):
+    """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
+    G, par, work = args
+    if G.fast.shape[0] == 0:
+        _event_grad_full(i, t, mode, G, par, work, grad)
+        return
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    gc.condensed_event_grad(i, t, y, mode, G, par, work, nh, yf, A, r, g, grad)
+
+
+@njit(cache=True)
+def gear_mode_from_state(t, y, args, mode):
+    """Contact state of every mesh from the deflections.
+
+    A zero event function counts as its positive side (the integrator's
+    convention): D = b is drive contact, D = -b is separated. With condensed
+    coordinates the deflections depend on the contact state through z_f: the
+    state is iterated to a consistent one from all meshes in drive contact
+    (at most 4 nm + 1 rounds; the last one is kept).
+    """
+    G, par, work = args
+    if G.fast.shape[0] == 0:
+        _mode_full(t, y, G, par, work, mode)
+        return
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    nm = G.kbar.shape[0]
+    guess = np.ones(nm, dtype=np.int64)
+    for it in range(4 * nm + 1):
+        _harmonics(t, work, nh)
+        yf, of, A, r, g = _state_scratch(G, work, nh)
+        gc.expand_state(t, y, guess, G, par, work, nh, yf, A, r)
+        _mode_full(t, yf, G, par, work, mode)
+        same = True
+        for m in range(nm):
+            if mode[m] != guess[m]:
+                same = False
+            guess[m] = mode[m]
+        if same:
+            return
+
+
+@njit(cache=True)
 def gear_jacobian(t, y, mode, args, out):
     """Dense Jacobian (2n, 2n) of gear_rhs (for tests and small Newton systems)."""
     n2 = y.shape[0]
@@ -210,9 +286,8 @@ def gear_jacobian(t, y, mode, args, out):
 
 
 @njit(cache=True)
-def gear_events(t, y, mode, args, out):
+def _events_full(t, y, mode, G, par, work, out):
     """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
-    G, par, work = args
     has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     if has_te:
@@ -230,9 +305,8 @@ def gear_events(t, y, mode, args, out):
 
 
 @njit(cache=True)
-def gear_event_grad(i, t, y, mode, args, grad):
+def _event_grad_full(i, t, mode, G, par, work, grad):
     """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
-    G, par, work = args
     has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
@@ -257,13 +331,8 @@ def gear_on_event(i, direction, t, y, mode, args):
 
 
 @njit(cache=True)
-def gear_mode_from_state(t, y, args, mode):
-    """Contact state of every mesh from the deflections.
-
-    A zero event function counts as its positive side (the integrator's
-    convention): D = b is drive contact, D = -b is separated.
-    """
-    G, par, work = args
+def _mode_full(t, y, G, par, work, mode):
+    """Contact state of every mesh from the deflections of all coordinates (y has 2n entries)."""
     has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
@@ -289,9 +358,14 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
     for p in range(ts.shape[0]):
         t = ts[p]
         _harmonics(t, work, nh)
+        y = ys[p]
+        if G.fast.shape[0] > 0:
+            yf, of, A, r, g = _state_scratch(G, work, nh)
+            gc.expand_state(t, ys[p], modes[p], G, par, work, nh, yf, A, r)
+            y = yf
         for m in range(G.kbar.shape[0]):
             k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-            delta = _deflection(G.dref, G.w, G.idx, m, ys[p])
+            delta = _deflection(G.dref, G.w, G.idx, m, y)
             e = _series(G.ebar[m], G.ec, G.es, m, work, nh) if has_te else 0.0
             d = delta - e
             defl[p, m] = delta

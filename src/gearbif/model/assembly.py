@@ -188,8 +188,12 @@ def _pad(rows: list[tuple[float, ...]]) -> np.ndarray:
 
 
 def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: np.ndarray,
-                  q_ref: np.ndarray, torque_ref: float) -> GearArrays:
-    """Flat arrays for :mod:`gearbif.kernels.gear` around the reference state ``q_ref``."""
+                  q_ref: np.ndarray, torque_ref: float, condensed: tuple[int, ...] = ()) -> GearArrays:
+    """Flat arrays for :mod:`gearbif.kernels.gear` around the reference state ``q_ref``.
+
+    ``condensed``: indices of the free coordinates condensed quasi-statically
+    (:mod:`gearbif.model.condensation`); the kernel state holds the others.
+    """
     case = lin.case
     n = lin.n
     nm = len(lin.meshes)
@@ -215,6 +219,9 @@ def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: 
         # the kernels test ec.shape[1] > 0 for "has transmission error"
         ec = np.zeros((nm, 1))
         es = np.zeros((nm, 1))
+    fast = np.array(sorted(condensed), dtype=np.int64)
+    fpos = np.full(n, -1, dtype=np.int64)
+    fpos[fast] = np.arange(fast.size)
     kb = np.ascontiguousarray(lin.k_bearing)
     rows, cols = np.nonzero(kb)
     kb_ptr = np.searchsorted(rows, np.arange(lin.n + 1)).astype(np.int64)
@@ -239,6 +246,9 @@ def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: 
         ec=ec,
         es=es,
         cswitch=np.ascontiguousarray(damping_switch),
+        slow=np.array([i for i in range(n) if i not in fast], dtype=np.int64),
+        fast=fast,
+        fpos=fpos,
     )
 
 

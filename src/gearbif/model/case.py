@@ -176,6 +176,7 @@ class Case:
     sun_torque: float = 0.0
     planet_angles_deg: tuple[float, ...] | None = None
     locked: tuple[str, ...] = ()
+    condense_above_hz: float | None = None
     description: str = ""
     sun_teeth: int | None = None
     planet_teeth: int | None = None

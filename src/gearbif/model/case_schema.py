@@ -191,8 +191,9 @@ TOP = Table(
      Key("meshes", TableKind("meshes"), "Mesh stiffness, backlash, phasing, errors."),
      Key("damping", TableKind("damping"), "The damping model.", None, "no damping"),
      Key("load", TableKind("load"), "The sun torque.", None, "no load"),
-     Key("constraints", TableKind("constraints"), "Locked coordinates.", None,
-         "nothing locked")))
+     Key("constraints", TableKind("constraints"),
+         "Locked coordinates, quasi-static condensation.", None,
+         "nothing locked or condensed")))
 
 GEARBOX = Table(
     ("gearbox",), "The planetary arrangement.",
@@ -327,7 +328,16 @@ CONSTRAINTS = Table(
         "`BODY.AXIS` patterns: BODY `sun`, `ring`, `carrier`, `planet` (every planet) or "
         "`planetK` (K = 1..N); AXIS `x`, `y`, `theta` or `*` (all three)"),
         "Locked degrees of freedom, e.g. `[\"ring.*\", \"planet.x\"]` (duplicates merged).",
-        (), "`[]` (nothing locked)"),),
+        (), "`[]` (nothing locked)"),
+     Key("condense_above_hz", Number("cutoff_frequency", "positive"),
+         "Condense quasi-statically the coordinates that carry the modes above this frequency "
+         "(of the linearised model, all meshes in contact): they lose their inertia and damping "
+         "and follow the static balance of their rows in every contact state (Guyan reduction "
+         "per contact state). Removes stiff support modes (e.g. the ring rotation at 183 kHz "
+         "of the paper case) that set the explicit integrator's step. Each such mode must be "
+         "carried by one coordinate; `gearbif case check` prints the condensed coordinates and "
+         "the shift of the remaining natural frequencies (the reduction's error).",
+         None, "absent (nothing condensed)"),),
     required=False)
 
 TABLES: tuple[Table, ...] = (TOP, GEARBOX, BODIES, *(_body_table(b) for b in

@@ -408,7 +408,8 @@ def _case(data: Mapping[str, Any]) -> Case:
                 carrier=body["carrier"], planet=body["planet"],
                 sun_planet=mesh["sun_planet"], ring_planet=mesh["ring_planet"],
                 damping=damping, sun_torque=sun_torque, planet_angles_deg=angles,
-                locked=locked, description=description, **teeth)
+                locked=locked, condense_above_hz=constraints.get("condense_above_hz"),
+                description=description, **teeth)
 
 
 def loads_case(text: str, origin: str | None = None) -> Case:

@@ -120,8 +120,13 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     d["meshes"] = {m: _mesh_dict(getattr(case, m)) for m in _MESHES}
     d["damping"] = _damping_dict(case.damping)
     d["load"] = {"sun_torque": _out(case.sun_torque)}
+    constraints: dict[str, Any] = {}
     if case.locked:
-        d["constraints"] = {"locked": list(case.locked)}
+        constraints["locked"] = list(case.locked)
+    if case.condense_above_hz is not None:
+        constraints["condense_above_hz"] = _out(case.condense_above_hz)
+    if constraints:
+        d["constraints"] = constraints
     return d
 
 

@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kernels.arrays import GearArrays
+from ..kernels.arrays import GearArrays, condensation_scratch_size
 from . import limits
 from .assembly import LinearModel, kernel_arrays, linear_model, torque_direction
 from .case import Case, CaseError
 from .casefile import validate_case
+from .condensation import Condensation, condense, guyan_frequencies_hz
 from .modal import ModalResult, modal_analysis, modal_damping_matrix
 from .stiffness_table import case_at_torque
 
@@ -84,6 +85,11 @@ class GearModel:
     fastest_rate_hz : float
         The fastest rate of the linearised model [Hz] (:func:`fastest_rate_hz`),
         which sets the mesh frequencies it can be run at.
+    condensation : Condensation or None
+        The coordinates condensed quasi-statically (``[constraints]
+        condense_above_hz``, :mod:`gearbif.model.condensation`). They are not
+        in the kernel state: :attr:`n` and :attr:`dof_names` are those of the
+        state, ``lin`` keeps all free coordinates.
 
     With a load-dependent mesh stiffness (a ``Mesh.stiffness_table``),
     ``lin``, ``modal``, ``damping`` and ``arrays`` hold the values at
@@ -100,6 +106,7 @@ class GearModel:
     arrays: GearArrays
     torque_ref: float
     fastest_rate_hz: float
+    condensation: Condensation | None = None
     _torque_cache: dict = field(default_factory=OrderedDict, init=False, repr=False,
                                 compare=False)
     _torque_lock: object = field(default_factory=threading.Lock, init=False, repr=False,
@@ -132,8 +139,10 @@ class GearModel:
         lin = linear_model(case_at_torque(self.case, t))
         modal = modal_analysis(lin)
         C, c_switch = damping_matrices(lin, modal)
-        arrays = kernel_arrays(lin, C, c_switch, self.equilibrium.q, self.torque_ref)
-        out = TorqueModel(t, lin, modal, C, c_switch, arrays, fastest_rate_hz(lin, modal, C, c_switch))
+        condensed = self.condensed_indices
+        arrays = kernel_arrays(lin, C, c_switch, self.equilibrium.q, self.torque_ref, condensed)
+        out = TorqueModel(t, lin, modal, C, c_switch, arrays,
+                          fastest_rate_hz(lin, modal, C, c_switch, condensed))
         with self._torque_lock:
             self._torque_cache[t] = out
             while len(self._torque_cache) > TORQUE_CACHE_SIZE:
@@ -151,9 +160,22 @@ class GearModel:
                                               "_torque_lock": threading.Lock()})
 
     @property
+    def condensed_indices(self) -> tuple[int, ...]:
+        """Indices (among the free coordinates) of the condensed ones; () without condensation."""
+        return () if self.condensation is None else self.condensation.indices
+
+    @property
+    def state_index(self) -> np.ndarray:
+        """Indices (among the free coordinates) of the coordinates in the kernel state."""
+        return np.asarray(self.arrays.slow)
+
+    @property
     def n(self) -> int:
-        """Number of free coordinates (the state has 2n entries)."""
-        return self.lin.n
+        """Number of coordinates in the state (the state has 2n entries).
+
+        The free coordinates less the condensed ones.
+        """
+        return self.lin.n - len(self.condensed_indices)
 
     @property
     def n_mesh(self) -> int:
@@ -165,7 +187,15 @@ class GearModel:
 
     @property
     def dof_names(self) -> tuple[str, ...]:
-        return self.lin.dof_names
+        """Names of the state's coordinates (free and not condensed)."""
+        if self.condensation is None:
+            return self.lin.dof_names
+        return tuple(self.lin.dof_names[i] for i in self.state_index)
+
+    @property
+    def q_ref(self) -> np.ndarray:
+        """Reference (static equilibrium) positions of the state's coordinates [m]."""
+        return self.equilibrium.q[self.state_index]
 
     def par(self, mesh_frequency_hz: float, torque: float | None = None) -> np.ndarray:
         """Kernel parameter vector [f_m, T], both checked.
@@ -204,7 +234,10 @@ class GearModel:
         arrays = self.at_torque(par[1]).arrays if self.torque_dependent else self.arrays
         nh = max(arrays.kc.shape[1], arrays.ec.shape[1], 1)
         # harmonics, then one row of a Jacobian product on up to 2n + 1 columns
-        return (arrays, par, np.zeros(2 * nh + 2 * self.n + 1))
+        # harmonics, then one row of a Jacobian product on up to 2n + 1 columns, then the
+        # scratch of the condensed coordinates (gearbif.kernels.gear_condense)
+        extra = condensation_scratch_size(self.lin.n, self.n, len(self.condensed_indices))
+        return (arrays, par, np.zeros(2 * nh + 2 * self.n + 1 + extra))
 
     def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
                         name: str = "initial_state") -> np.ndarray:
@@ -214,7 +247,7 @@ class GearModel:
         named in the message).
         """
         q, v = self.check_state(q, v, name)
-        return np.concatenate([q - self.equilibrium.q, v / mesh_frequency_hz])
+        return np.concatenate([q - self.q_ref, v / mesh_frequency_hz])
 
     def state_limits(self) -> tuple[float, float]:
         """(largest displacement [m], largest velocity [m/s]) of a state the model represents.
@@ -261,7 +294,7 @@ class GearModel:
         """(q [m], v [m/s]) from kernel states (last axis 2n)."""
         y = np.asarray(y)
         n = self.n
-        return y[..., :n] + self.equilibrium.q, y[..., n:] * mesh_frequency_hz
+        return y[..., :n] + self.q_ref, y[..., n:] * mesh_frequency_hz
 
     def equilibrium_state(self, torque: float | None = None) -> np.ndarray:
         """Kernel state of the static equilibrium at ``torque`` (default: the case torque)."""
@@ -269,7 +302,7 @@ class GearModel:
         if t == self.torque_ref:
             return np.zeros(2 * self.n)
         eq = static_equilibrium(self.at_torque(t).lin, t, name="torque")
-        return np.concatenate([eq.q - self.equilibrium.q, np.zeros(self.n)])
+        return np.concatenate([(eq.q - self.equilibrium.q)[self.state_index], np.zeros(self.n)])
 
 
 def _dead_zone(d: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -339,19 +372,26 @@ def _check_static_displacement(lin: LinearModel, q: np.ndarray, torque: float, n
 
 
 def fastest_rate_hz(lin: LinearModel, modal: ModalResult, damping: np.ndarray,
-                    damping_switch: np.ndarray) -> float:
+                    damping_switch: np.ndarray, condensed: tuple[int, ...] = ()) -> float:
     """The fastest rate of the linearised model [Hz]: max(f_max, rho(M^-1 C) / 2 pi).
 
     ``f_max`` is the highest natural frequency, ``rho(M^-1 C)`` the largest
     eigenvalue of the mass-normalised damping (always-acting plus switched mesh
     dampers), the decay rate of an overdamped motion. Together they bound the
     spectral radius of the first-order system, which sets the step of an
-    explicit integrator.
+    explicit integrator. With ``condensed`` coordinates: the Guyan-reduced
+    frequencies and the damping of the kept coordinates.
     """
     C = damping + (lin.w.T * damping_switch) @ lin.w
     s = 1.0 / np.sqrt(lin.mass)
-    rate = float(np.max(np.linalg.eigvalsh(0.5 * (C + C.T) * np.outer(s, s)), initial=0.0))
-    return max(float(np.max(modal.frequencies_hz, initial=0.0)), rate / (2.0 * np.pi))
+    Cn = 0.5 * (C + C.T) * np.outer(s, s)
+    freqs = modal.frequencies_hz
+    if condensed:
+        keep = np.setdiff1d(np.arange(lin.n), np.asarray(condensed, dtype=int))
+        Cn = Cn[np.ix_(keep, keep)]
+        freqs = guyan_frequencies_hz(lin, condensed)
+    rate = float(np.max(np.linalg.eigvalsh(Cn), initial=0.0))
+    return max(float(np.max(freqs, initial=0.0)), rate / (2.0 * np.pi))
 
 
 def damping_matrices(lin: LinearModel, modal: ModalResult) -> tuple[np.ndarray, np.ndarray]:
@@ -401,6 +441,9 @@ def build_model(case: Case, torque_ref: float | None = None) -> GearModel:
     C, c_switch = damping_matrices(lin, modal)
     eq = static_equilibrium(lin, t_ref, name="load.sun_torque" if torque_ref is None
                             else "torque_ref")
-    arrays = kernel_arrays(lin, C, c_switch, eq.q, t_ref)
+    cond = (None if case.condense_above_hz is None else
+            condense(lin, modal, case.condense_above_hz))
+    condensed = () if cond is None else cond.indices
+    arrays = kernel_arrays(lin, C, c_switch, eq.q, t_ref, condensed)
     return GearModel(case, lin, modal, C, c_switch, eq, arrays, t_ref,
-                     fastest_rate_hz(lin, modal, C, c_switch))
+                     fastest_rate_hz(lin, modal, C, c_switch, condensed), cond)

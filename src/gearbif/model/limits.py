@@ -64,6 +64,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "torque": (0.0, 1e9, "N m"),                 # sun torque (no reverse drive, see check_torque)
     "table_torque": (0.0, 1e9, "N m"),
     "angle": (-720.0, 720.0, "deg"),             # planet position angles
+    "cutoff_frequency": (1.0, 1e9, "Hz"),        # modes condensed above it
 }
 
 MAX_PLANETS = 100
