@@ -42,9 +42,14 @@ class _SourceHashedCache(FunctionCache):
         return super()._index_key(sig, codegen) + (KERNEL_SOURCE_HASH,)
 
 
-def cached_kernel(fn):
-    """``njit(cache=True)`` with the cache keyed on the kernel sources as well."""
-    dispatcher = njit(cache=True)(fn)
+def cached_kernel(fn=None, **options):
+    """``njit(cache=True, **options)`` with the cache keyed on the kernel sources as well.
+
+    Use as ``@cached_kernel`` or ``@cached_kernel(fastmath=...)``.
+    """
+    if fn is None:
+        return lambda f: cached_kernel(f, **options)
+    dispatcher = njit(cache=True, **options)(fn)
     dispatcher._cache = _SourceHashedCache(dispatcher.py_func)
     return dispatcher
 

@@ -27,15 +27,14 @@ Events: ``h_{2m} = D_m - b_m`` (contact loss / drive contact) and
 """
 
 import numpy as np
-from numba import njit
-
-from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
 
 from . import gear_condense as gc
+from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
+from .caching import cached_kernel
 from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_dt, dead_zone  # noqa: F401
 
 
-@njit(cache=True, fastmath=FAST)
+@cached_kernel(fastmath=FAST)
 def _rhs_full(t, y, mode, G, par, work, out):
     """Vector field on all model coordinates (y has 2n entries)."""
     has_te = G.ec.shape[1] > 0
@@ -71,7 +70,7 @@ def _rhs_full(t, y, mode, G, par, work, out):
         out[n + i] *= G.minv[i] * inv_f2
 
 
-@njit(cache=True, fastmath=FAST)
+@cached_kernel(fastmath=FAST)
 def _jvp_full(t, mode, G, par, work, V, out):
     """out = J V with J = d(gear_rhs)/dy (exact for the given contact state).
 
@@ -145,7 +144,7 @@ def _jvp_full(t, mode, G, par, work, V, out):
             o[q] *= sc
 
 
-@njit(cache=True)
+@cached_kernel
 def _state_scratch(G, work, nh):
     """Views of the condensation scratch (see :mod:`gear_condense`): yf, of, A, r, g."""
     n = G.minv.shape[0]
@@ -159,7 +158,7 @@ def _state_scratch(G, work, nh):
     return yf, of, A, r, g
 
 
-@njit(cache=True)
+@cached_kernel
 def _reduced_rows(G, full, out):
     """out (2 ns) = the slow rows of a full (2n) vector."""
     n = G.minv.shape[0]
@@ -169,7 +168,7 @@ def _reduced_rows(G, full, out):
         out[ns + i] = full[n + G.slow[i]]
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_rhs(t, y, mode, args, out):
     """Vector field dy/dtau of the gear model (see module docstring).
 
@@ -191,7 +190,7 @@ def gear_rhs(t, y, mode, args, out):
     _reduced_rows(G, oe, out)
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_jvp(t, y, mode, args, V, out):
     """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`_jvp_full`)."""
     G, par, work = args
@@ -219,7 +218,7 @@ def gear_jvp(t, y, mode, args, V, out):
             c[q] = d[q]
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_events(t, y, mode, args, out):
     """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
     G, par, work = args
@@ -233,7 +232,7 @@ def gear_events(t, y, mode, args, out):
     _events_full(t, yf, mode, G, par, work, out)
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_event_grad(i, t, y, mode, args, grad):
     """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
     G, par, work = args
@@ -246,7 +245,7 @@ def gear_event_grad(i, t, y, mode, args, grad):
     gc.condensed_event_grad(i, t, y, mode, G, par, work, nh, yf, A, r, g, grad)
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_mode_from_state(t, y, args, mode):
     """Contact state of every mesh from the deflections.
 
@@ -277,7 +276,7 @@ def gear_mode_from_state(t, y, args, mode):
             return
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_jacobian(t, y, mode, args, out):
     """Dense Jacobian (2n, 2n) of gear_rhs (for tests and small Newton systems)."""
     n2 = y.shape[0]
@@ -285,7 +284,7 @@ def gear_jacobian(t, y, mode, args, out):
     gear_jvp(t, y, mode, args, eye, out)
 
 
-@njit(cache=True)
+@cached_kernel
 def _events_full(t, y, mode, G, par, work, out):
     """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
     has_te = G.ec.shape[1] > 0
@@ -304,7 +303,7 @@ def _events_full(t, y, mode, G, par, work, out):
         out[2 * m + 1] = d + G.b[m]
 
 
-@njit(cache=True)
+@cached_kernel
 def _event_grad_full(i, t, mode, G, par, work, grad):
     """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
     has_te = G.ec.shape[1] > 0
@@ -320,7 +319,7 @@ def _event_grad_full(i, t, mode, G, par, work, grad):
     grad[2 * n] = -_series_dt(G.ec, G.es, m, work, nh)
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_on_event(i, direction, t, y, mode, args):
     """Contact-state transitions: h_2m rising 0->+1 / falling +1->0; h_2m+1 rising -1->0 / falling 0->-1."""
     m = i // 2
@@ -330,7 +329,7 @@ def gear_on_event(i, direction, t, y, mode, args):
         mode[m] = 0 if direction > 0 else -1
 
 
-@njit(cache=True)
+@cached_kernel
 def _mode_full(t, y, G, par, work, mode):
     """Contact state of every mesh from the deflections of all coordinates (y has 2n entries)."""
     has_te = G.ec.shape[1] > 0
@@ -349,7 +348,7 @@ def _mode_full(t, y, G, par, work, mode):
             mode[m] = 0
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
     """Mesh deflection Delta (without e), elastic force k g(Delta - e) and stiffness at samples."""
     G, par, work = args
@@ -373,14 +372,14 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
             stiff[p, m] = k
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_event_values(ts, ys, modes, args, out):
     """Event functions (2 nm) at samples: ``out[p] = h(ts[p], ys[p])`` (see :func:`gear_events`)."""
     for p in range(ts.shape[0]):
         gear_events(ts[p], ys[p], modes[p], args, out[p])
 
 
-@njit(cache=True)
+@cached_kernel
 def rhs_of_state(t, y, args, mode, out):
     """gear_rhs with the contact state taken from the deflections at (t, y) (into ``mode``).
 
@@ -390,7 +389,7 @@ def rhs_of_state(t, y, args, mode, out):
     gear_rhs(t, y, mode, args, out)
 
 
-@njit(cache=True)
+@cached_kernel
 def jacobian_of_state(t, y, args, mode, out):
     """Dense Jacobian (2n, 2n) of :func:`rhs_of_state` (contact state from the deflections)."""
     gear_mode_from_state(t, y, args, mode)

@@ -29,18 +29,19 @@ the full kernels), sized by :func:`gearbif.kernels.arrays.condensation_scratch_s
 """
 
 import numpy as np
-from numba import njit
+
+from .caching import cached_kernel
 
 from .gear_terms import _deflection, _series, _series_dt, dead_zone
 
 
-@njit(cache=True)
+@cached_kernel
 def base_offset(G, nh):
     """Start of the condensation scratch in ``work``."""
     return 2 * nh + 2 * G.slow.shape[0] + 1
 
 
-@njit(cache=True)
+@cached_kernel
 def _cholesky(A, nf):
     """In-place lower Cholesky factor of the flat (nf, nf) matrix A (row-major)."""
     for i in range(nf):
@@ -54,7 +55,7 @@ def _cholesky(A, nf):
                 A[i * nf + j] = s / A[j * nf + j]
 
 
-@njit(cache=True)
+@cached_kernel
 def _solve_rows(A, nf, X):
     """X <- A^{-1} X for the factored A; X is (nf, ncol), every column at once."""
     for i in range(nf):
@@ -79,7 +80,7 @@ def _solve_rows(A, nf, X):
             xi[q] *= d
 
 
-@njit(cache=True)
+@cached_kernel
 def _solve_vector(A, nf, x):
     """x <- A^{-1} x for the factored A."""
     for i in range(nf):
@@ -94,7 +95,7 @@ def _solve_vector(A, nf, x):
         x[i] = s / A[i * nf + i]
 
 
-@njit(cache=True)
+@cached_kernel
 def condensed_matrix(G, mode, work, nh, A):
     """A = K_b,ff + sum_S k_m w_mf w_mf^T, factored (harmonics already in ``work``)."""
     nf = G.fast.shape[0]
@@ -117,7 +118,7 @@ def condensed_matrix(G, mode, work, nh, A):
     _cholesky(A, nf)
 
 
-@njit(cache=True)
+@cached_kernel
 def expand_state(t, y, mode, G, par, work, nh, yf, A, r):
     """yf = [z_s, z_f; z_s', 0] from the reduced state y; A left factored.
 
@@ -157,7 +158,7 @@ def expand_state(t, y, mode, G, par, work, nh, yf, A, r):
         yf[G.fast[a]] = r[a]
 
 
-@njit(cache=True)
+@cached_kernel
 def expand_columns(G, mode, work, nh, V, Vf, A, X):
     """Vf = dyf/dy V: slow rows copied, z_f rows -A^{-1} B V_a, v_f rows 0 (A factored)."""
     n = G.minv.shape[0]
@@ -207,7 +208,7 @@ def expand_columns(G, mode, work, nh, V, Vf, A, X):
             o[q] = xa[q]
 
 
-@njit(cache=True)
+@cached_kernel
 def condensed_event_grad(i, t, y, mode, G, par, work, nh, yf, A, r, g, grad):
     """Gradient of event i of the reduced field: dh/dy (2 ns) and dh/dtau (last entry)."""
     n = G.minv.shape[0]
