@@ -55,10 +55,12 @@ def run_check(args: argparse.Namespace) -> int:
     from gearbif.model.gear_model import build_model
 
     case = load_case(args.case)
-    build_model(case)   # the checks of the assembled model too (static state, limits)
+    model = build_model(case)   # the checks of the assembled model too (static state, limits)
     dofs = 3 * case.planets + 9
     print(f"{args.case}: ok (case '{case.name}', {case.planets} planets, {dofs} DOFs, "
           f"{dofs - len(case.locked)} free)")
+    if model.condensation is not None:
+        print(model.condensation.summary())
     return 0
 
 

@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.cli.cmd_simulate import (RTOL_HELP, TORQUE_HELP, check_coordinate_option,
                                       positive_frequency)
 from gearbif.integrate.result import FailedRunError
@@ -28,6 +29,7 @@ def register(subparsers) -> None:
                     "verdict is periodic (period k), quasiperiodic, chaotic, not_settled or "
                     "undetermined (with the reason), with the symmetry beside it.")
     p.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(p)
     p.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
                    help="mesh frequency f_m [Hz]")
     p.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
@@ -65,6 +67,7 @@ def register(subparsers) -> None:
         description="Benettin/QR Lyapunov exponents [1/s] of the steady state (contact events "
                     "and saltation handled as in simulation).")
     q.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(q)
     q.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
                    help="mesh frequency f_m [Hz]")
     q.add_argument("--torque", type=float, metavar="NM", help=TORQUE_HELP)
@@ -158,7 +161,7 @@ def run_classify(args: argparse.Namespace) -> int:
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = verdict_options_from(args)
     check_output_folder("--plot", args.plot)
-    model = build_model(load_case(args.case))
+    model = build_model(with_condensation(load_case(args.case), args))
     check_coordinate_option(model, args.coordinate)
     bar, update = _progress(not args.no_progress and sys.stderr.isatty(), opts.max_periods)
     try:
@@ -216,7 +219,7 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     check_rtol(args.rtol, "--rtol")
     if args.torque is not None:
         check_torque(args.torque, "--torque")
-    model = build_model(load_case(args.case))
+    model = build_model(with_condensation(load_case(args.case), args))
     if args.exponents is not None and args.exponents > 2 * model.n:
         raise CaseError(f"--exponents: at most {2 * model.n} for this case (2 x free coordinates)")
     res = gear_lyapunov(model, f, torque=args.torque, m=args.exponents,

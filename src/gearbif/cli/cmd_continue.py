@@ -32,6 +32,7 @@ import argparse
 import math
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.cli.cmd_simulate import _CASE_HELP, TORQUE_HELP, positive_frequency
 from gearbif.integrate.result import FailedRunError
 from gearbif.cli.outputs import check_output_file
@@ -56,6 +57,7 @@ def register(subparsers) -> None:
                     "grazing of the meshes located on it. Exit status 3 if the start orbit was "
                     "not found or the branch ended on a failure.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(parser)
     parser.add_argument("--from", dest="f_from", type=float, required=True, metavar="HZ",
                         help="start mesh frequency [Hz]")
     parser.add_argument("--to", dest="f_to", type=float, required=True, metavar="HZ",
@@ -244,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.model.gear_model import build_model
 
     _check(args)
-    case = load_case(args.case)
+    case = with_condensation(load_case(args.case), args)
     model = build_model(case)
     model.par(args.f_from, args.torque)
     if args.overlay_sweep:   # refused now, not after the continuation

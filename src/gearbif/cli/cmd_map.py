@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.cli.cmd_simulate import WORKERS_HELP
 
 _EPILOG = """\
@@ -32,6 +33,7 @@ def register(subparsers) -> None:
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("case", metavar="CASE", nargs="?",
                         help="a built-in case name or a TOML case file (optional with --resume)")
+    add_condense_option(parser)
     parser.add_argument("--mesh-frequency", metavar="A:B:N",
                         help="mesh frequencies [Hz], A:B:N or one value, each > 0")
     parser.add_argument("--rpm", metavar="A:B:N",
@@ -99,7 +101,7 @@ def _inputs(args):
             raise CaseError("map: CASE is required (only --resume reads it from the store)")
         case = loads_case(manifest["case_toml"], f"{args.out}/{MANIFEST}")
     else:
-        case = load_case(args.case)
+        case = with_condensation(load_case(args.case), args)
     given_speed = args.mesh_frequency is not None or args.rpm is not None
     if manifest is None:
         if not given_speed:

@@ -18,6 +18,7 @@ import argparse
 import json
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif._version import __version__
 from gearbif.cli.outputs import check_output_file
 from gearbif.model.case import CaseError
@@ -33,6 +34,7 @@ def register(subparsers) -> None:
                     "teeth in contact), grouped by multiplicity and labelled rotational, "
                     "translational, planet (Lin & Parker), rigid (0 Hz) or mixed.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of the table")
     parser.add_argument("--plot", metavar="FILE.png",
@@ -90,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     if args.count < 1:
         raise CaseError(f"--count: must be a positive integer, got {args.count}")
     check_output_file("--plot", args.plot, (".png",))
-    case = load_case(args.case)
+    case = with_condensation(load_case(args.case), args)
     modal = compute_modes(case)
     if args.plot:
         from gearbif.plotting.modes import plot_mode_shapes

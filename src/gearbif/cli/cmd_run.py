@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.model.case import CaseError
 
 _CASE_HELP = "a built-in case name (see 'gearbif cases') or a TOML case file"
@@ -30,6 +31,7 @@ def register(subparsers) -> None:
                     "on a loaded machine; without --quick the grids are finer and the run "
                     "takes several times longer.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: gearbif-run-<case name>)")
     parser.add_argument("--quick", action="store_true",
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         raise CaseError(f"--workers: must be an integer >= 1, got {args.workers}")
     if args.max_periods is not None and args.max_periods < 0:
         raise CaseError(f"--max-periods: must be an integer >= 0, got {args.max_periods}")
-    case = load_case(args.case)
+    case = with_condensation(load_case(args.case), args)
     options = None
     changes = {}
     if args.band is not None:

@@ -20,6 +20,7 @@ import math
 import os
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.integrate.result import FailedRunError, SimulationOptions
 from gearbif.model.case import CaseError
 from gearbif.model.limits import check_rtol, check_torque
@@ -137,10 +138,15 @@ def register(subparsers) -> None:
                     "Exit status 3 if the integration failed (its status says what failed and "
                     "where; no NPZ file or plot is written then).")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(parser)
     parser.add_argument("--mesh-frequency", type=float, required=True, metavar="HZ",
                         help="mesh frequency f_m [Hz]")
     add_integration_options(parser, transient=950, periods=50)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--compare-full", action="store_true",
+                        help="with a condensed model: also run the full model from the same start "
+                             "and print the differences of the RMS values and contact-time "
+                             "fractions, and the cost ratio (the condensation's error)")
     parser.add_argument("--out", metavar="FILE",
                         help="save: FILE.json the summary, any other name the NPZ result file")
     parser.add_argument("--plot", metavar="PATH",
@@ -204,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
     check_outputs(args)
-    case = load_case(args.case)
+    case = with_condensation(load_case(args.case), args)
     model = build_model(case)
     check_operating_point(model, f, args.torque)
     opts.check_output_memory(model.n, model.n_mesh)
@@ -222,10 +228,21 @@ def run(args: argparse.Namespace) -> int:
             written.append(args.out)
         if args.plot:
             written += save_plots(result, args.plot, args.coordinate)
+    comparison = None
+    if args.compare_full:
+        if model.condensation is None:
+            raise CaseError("--compare-full: the model condenses nothing (give --condense-above "
+                            "or [constraints] condense_above_hz)")
+        from gearbif.analysis.condensation_error import condensation_error
+
+        comparison = condensation_error(model, f, torque=args.torque, options=opts,
+                                        condensed_result=result)
     if args.json:
-        sys.stdout.write(dumps_json({**s, "written": written}))
+        extra = {} if comparison is None else {"condensation_error": comparison.to_dict()}
+        sys.stdout.write(dumps_json({**s, **extra, "written": written}))
     else:
         sys.stdout.write(_report(s) + "\n"
+                         + ("" if comparison is None else comparison.report() + "\n")
                          + (f"written: {', '.join(written)}\n" if written else ""))
     if not result.success:
         skipped = [p for p in (None if json_out else args.out, args.plot) if p]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from gearbif.cli.condensing import add_condense_option, with_condensation
 from gearbif.cli.cmd_simulate import (_CASE_HELP, WORKERS_HELP, add_integration_options,
                                       check_coordinate_option, options_from, positive_frequency,
                                       resolve_transient)
@@ -32,6 +33,7 @@ def register(subparsers) -> None:
                     "static equilibrium. Records RMS (mean removed) and peak-to-peak of a "
                     "coordinate (SI), stroboscopic Poincare samples and contact fractions.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
+    add_condense_option(parser)
     parser.add_argument("--from", dest="f_from", type=float, required=True, metavar="HZ",
                         help="lowest mesh frequency [Hz]")
     parser.add_argument("--to", dest="f_to", type=float, required=True, metavar="HZ",
@@ -149,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_file("--out", args.out)
     check_output_file("--plot", args.plot, (".png",))
     check_output_file("--checkpoint", args.checkpoint, need_folder=False)
-    case = load_case(args.case)
+    case = with_condensation(load_case(args.case), args)
     model = build_model(case)
     check_coordinate_option(model, args.coordinate)
     check_sweep_size(args.points, 2 if args.direction == "both" else 1, model, opts,
