@@ -32,16 +32,17 @@ import numpy as np
 
 from .caching import cached_kernel
 
-from .gear_terms import _deflection, _series, _series_dt, dead_zone
+from . import gear_full as gf
+from .gear_terms import FAST, _deflection, _harmonics, _series, _series_dt, dead_zone
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def base_offset(G, nh):
     """Start of the condensation scratch in ``work``."""
     return 2 * nh + 2 * G.slow.shape[0] + 1
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def _cholesky(A, nf):
     """In-place lower Cholesky factor of the flat (nf, nf) matrix A (row-major)."""
     for i in range(nf):
@@ -55,7 +56,7 @@ def _cholesky(A, nf):
                 A[i * nf + j] = s / A[j * nf + j]
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def _solve_rows(A, nf, X):
     """X <- A^{-1} X for the factored A; X is (nf, ncol), every column at once."""
     for i in range(nf):
@@ -80,7 +81,7 @@ def _solve_rows(A, nf, X):
             xi[q] *= d
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def _solve_vector(A, nf, x):
     """x <- A^{-1} x for the factored A."""
     for i in range(nf):
@@ -95,7 +96,7 @@ def _solve_vector(A, nf, x):
         x[i] = s / A[i * nf + i]
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def condensed_matrix(G, mode, work, nh, A):
     """A = K_b,ff + sum_S k_m w_mf w_mf^T, factored (harmonics already in ``work``)."""
     nf = G.fast.shape[0]
@@ -118,7 +119,7 @@ def condensed_matrix(G, mode, work, nh, A):
     _cholesky(A, nf)
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def expand_state(t, y, mode, G, par, work, nh, yf, A, r):
     """yf = [z_s, z_f; z_s', 0] from the reduced state y; A left factored.
 
@@ -158,7 +159,7 @@ def expand_state(t, y, mode, G, par, work, nh, yf, A, r):
         yf[G.fast[a]] = r[a]
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def expand_columns(G, mode, work, nh, V, Vf, A, X):
     """Vf = dyf/dy V: slow rows copied, z_f rows -A^{-1} B V_a, v_f rows 0 (A factored)."""
     n = G.minv.shape[0]
@@ -266,3 +267,106 @@ def condensed_event_grad(i, t, y, mode, G, par, work, nh, yf, A, r, g, grad):
     for q in range(ns):
         grad[q] = g[G.slow[q]]
     grad[2 * ns] = dtau
+
+
+
+@cached_kernel(inline="always")
+def _state_scratch(G, work, nh):
+    """Views of the condensation scratch (see :mod:`gear_condense`): yf, of, A, r, g."""
+    n = G.minv.shape[0]
+    nf = G.fast.shape[0]
+    o = base_offset(G, nh)
+    yf = work[o:o + 2 * n]
+    of = work[o + 2 * n:o + 4 * n]
+    A = work[o + 4 * n:o + 4 * n + nf * nf]
+    r = work[o + 4 * n + nf * nf:o + 4 * n + nf * nf + nf]
+    g = work[o + 4 * n + nf * nf + nf:o + 5 * n + nf * nf + nf]
+    return yf, of, A, r, g
+
+
+@cached_kernel(inline="always")
+def _reduced_rows(G, full, out):
+    """out (2 ns) = the slow rows of a full (2n) vector."""
+    n = G.minv.shape[0]
+    ns = G.slow.shape[0]
+    for i in range(ns):
+        out[i] = full[G.slow[i]]
+        out[ns + i] = full[n + G.slow[i]]
+
+
+@cached_kernel(fastmath=FAST)
+def rhs_condensed(t, y, mode, G, par, work, out):
+    """The reduced vector field (2 ns) on the state of the slow coordinates."""
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    # fresh arrays: views of ``work`` would alias the harmonics and defeat vectorisation
+    ye = np.empty(yf.shape[0])
+    oe = np.empty(yf.shape[0])
+    expand_state(t, y, mode, G, par, work, nh, ye, A, r)
+    gf._rhs_full(t, ye, mode, G, par, work, oe)
+    _reduced_rows(G, oe, out)
+
+
+@cached_kernel(fastmath=FAST)
+def jvp_condensed(t, mode, G, par, work, V, out):
+    """out = J V of the reduced field (V: 2 ns rows)."""
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    n = G.minv.shape[0]
+    ns = G.slow.shape[0]
+    nf = G.fast.shape[0]
+    ncol = V.shape[1]
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    condensed_matrix(G, mode, work, nh, A)
+    # fresh arrays: views of ``work`` would alias the harmonics and defeat vectorisation
+    X = np.empty((nf, ncol))
+    Vf = np.empty((2 * n, ncol))
+    Of = np.empty((2 * n, ncol))
+    expand_columns(G, mode, work, nh, V, Vf, A, X)
+    gf._jvp_full(t, mode, G, par, work[:base_offset(G, nh)], Vf, Of)
+    for i in range(ns):
+        a, b, c, d = out[i], Of[G.slow[i]], out[ns + i], Of[n + G.slow[i]]
+        for q in range(ncol):
+            a[q] = b[q]
+            c[q] = d[q]
+
+
+@cached_kernel
+def events_condensed(t, y, mode, G, par, work, out):
+    """Event functions of the reduced state (deflections with z_f solved)."""
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    ye = np.empty(yf.shape[0])
+    expand_state(t, y, mode, G, par, work, nh, ye, A, r)
+    gf._events_full(t, ye, mode, G, par, work, out)
+
+
+@cached_kernel
+def event_grad_condensed(i, t, y, mode, G, par, work, grad):
+    """Gradient of event i of the reduced state."""
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
+    yf, of, A, r, g = _state_scratch(G, work, nh)
+    condensed_event_grad(i, t, y, mode, G, par, work, nh, yf, A, r, g, grad)
+
+
+@cached_kernel
+def mode_condensed(t, y, G, par, work, mode):
+    """Contact state of a reduced state: iterated to consistency (see :func:`gear.gear_mode_from_state`)."""
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    nm = G.kbar.shape[0]
+    guess = np.ones(nm, dtype=np.int64)
+    for it in range(4 * nm + 1):
+        _harmonics(t, work, nh)
+        yf, of, A, r, g = _state_scratch(G, work, nh)
+        expand_state(t, y, guess, G, par, work, nh, yf, A, r)
+        gf._mode_full(t, yf, G, par, work, mode)
+        same = True
+        for m in range(nm):
+            if mode[m] != guess[m]:
+                same = False
+            guess[m] = mode[m]
+        if same:
+            return
