@@ -294,7 +294,7 @@ def _reduced_rows(G, full, out):
         out[ns + i] = full[n + G.slow[i]]
 
 
-@cached_kernel(fastmath=FAST)
+@cached_kernel(fastmath=FAST, inline="always")
 def rhs_condensed(t, y, mode, G, par, work, out):
     """The reduced vector field (2 ns) on the state of the slow coordinates."""
     nh = max(G.kc.shape[1], G.ec.shape[1])
@@ -308,7 +308,7 @@ def rhs_condensed(t, y, mode, G, par, work, out):
     _reduced_rows(G, oe, out)
 
 
-@cached_kernel(fastmath=FAST)
+@cached_kernel(fastmath=FAST, inline="always")
 def jvp_condensed(t, mode, G, par, work, V, out):
     """out = J V of the reduced field (V: 2 ns rows)."""
     nh = max(G.kc.shape[1], G.ec.shape[1])
@@ -332,7 +332,7 @@ def jvp_condensed(t, mode, G, par, work, V, out):
             c[q] = d[q]
 
 
-@cached_kernel
+@cached_kernel(inline="always")
 def events_condensed(t, y, mode, G, par, work, out):
     """Event functions of the reduced state (deflections with z_f solved)."""
     nh = max(G.kc.shape[1], G.ec.shape[1])
