@@ -58,10 +58,27 @@ EXTRAPOLATED_SCAN = ("LSODA",)     # solve_ivp LSODA: timed on the [0, N_scan] s
 SLOW_SCAN_LIMIT = 150.0      # s: stop scanning an integrator after a run this long
 
 
-def _model():
-    from gearbif.integrate.simulate import as_model
+CONDENSE_ABOVE_HZ = None   # --condense-above: every integrator runs the condensed model
 
-    return as_model(CASE)
+
+def _model(condensed=True):
+    from gearbif.integrate.simulate import as_model
+    from gearbif.model.casefile import load_case
+
+    return as_model(load_case(CASE).with_(condense_above_hz=CONDENSE_ABOVE_HZ if condensed
+                                          else None))
+
+
+def condensation_model_error(model, f_hz, N, y_ref):
+    """End state of the condensed model against the full one's (both dp5 at 1e-12, same start)."""
+    from gearbif.integrate.flow import gear_flow
+
+    full = _model(condensed=False)
+    fprob = I.Problem(full, f_hz)
+    fl = gear_flow(full, fprob.args, fprob.y0, 0.0, N, rtol=1e-12, atol=fprob.atol(1e-12))
+    nf = full.n
+    keep = np.asarray(model.state_index)
+    return I.state_error(y_ref, np.concatenate([fl.y_end[:nf][keep], fl.y_end[nf:][keep]]))
 
 
 def _log(msg):
@@ -142,6 +159,13 @@ def bench_frequency(f_hz, names, N, N_scan, K_radau):
     for k, v in floors.items():
         _log(f"  floor: {k}: {v:.2e}")
     floor = max(floors.values())
+    model_error = None
+    if model.condensation is not None:
+        model_error = condensation_model_error(model, f_hz, N, y_ref)
+        _log(f"  {model.condensation.summary()}")
+        _log(f"  condensed against the full model at N (both dp5 at rtol 1e-12): state error "
+             f"{model_error:.2e} (the reduction's own error; every integrator below runs the "
+             f"condensed model)")
     res = simulate(model, f_hz, transient_periods=0, periods=10, rtol=1e-10,
                    initial_state=model.from_kernel_state(y_ref, f_hz))
     sep = max(v["separated"] + v["back"] for v in res.contact_fractions().values())
@@ -155,7 +179,9 @@ def bench_frequency(f_hz, names, N, N_scan, K_radau):
     rows_att = scan(prob, ["dp5"] + slow, y_ref, N, N + K_radau, y_ref_K, floor, "attractor")
     out = {"mesh_frequency_hz": f_hz, "contact_events_per_10_periods": len(res.events),
            "max_contact_loss_fraction": sep, "reference_seconds": t_ref, "floors": floors,
-           "floor": floor, "scan": rows, "scan_attractor": rows_att, "targets": []}
+           "floor": floor, "scan": rows, "scan_attractor": rows_att, "targets": [],
+           "condensation": None if model.condensation is None else
+           {**model.condensation.to_dict(), "state_error_vs_full": model_error}}
 
     # 3. matched tolerances and timed runs over [0, N]
     for rtol_target in (1e-6, 1e-9):
@@ -317,7 +343,12 @@ def main(argv=None):
     p.add_argument("--integrators", nargs="+", default=None, choices=I.ALL)
     p.add_argument("--save", action="store_true", help="write benchmarks/results/steady_state.json")
     p.add_argument("--no-parallel", action="store_true")
+    p.add_argument("--condense-above", type=float, default=None, metavar="HZ",
+                   help="run every integrator on the model condensed above HZ (e.g. 1e5: the "
+                        "ring rotation); the condensation's own error is printed")
     a = p.parse_args(argv)
+    global CONDENSE_ABOVE_HZ
+    CONDENSE_ABOVE_HZ = a.condense_above
     names = a.integrators or [n for n in I.ALL if I.have_numbalsoda() or not n.startswith("nb-")]
     if "dp5" not in names:
         names = ["dp5"] + names
@@ -325,7 +356,7 @@ def main(argv=None):
     import numba
     import scipy
 
-    results = {"case": CASE, "periods": a.periods, "scan_periods": min(a.scan_periods, a.periods),
+    results = {"case": CASE, "condense_above_hz": a.condense_above, "periods": a.periods, "scan_periods": min(a.scan_periods, a.periods),
                "radau_periods": a.radau_periods,
                "ladder": LADDER, "integrators": names,
                "versions": {"gearbif": getattr(gearbif, "__version__", "?"), "numpy": np.__version__,
@@ -348,7 +379,8 @@ def main(argv=None):
     if a.save:
         d = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
         os.makedirs(d, exist_ok=True)
-        path = os.path.join(d, "steady_state.json")
+        path = os.path.join(d, "steady_state.json" if a.condense_above is None else
+                            f"steady_state_condensed_{a.condense_above:g}Hz.json")
         with open(path, "w") as fh:
             json.dump(results, fh, indent=1, default=float)
         _log(f"\nwrote {path}")

@@ -212,3 +212,38 @@ def test_console_entry_point_runs(tmp_path):
                            "--json"], capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["rms"] > 0
+
+
+def test_simulate_condensed_prints_the_reduction_and_its_error(cli):
+    status, out, err = cli.run("simulate", "masoumi2015-translational", "--mesh-frequency", "3000",
+                               "--transient", "100", "--periods", "10", "--condense-above", "1e5",
+                               "--compare-full")
+    assert status == 0, err
+    assert "condensed above 1e+05 Hz: ring.theta" in err
+    assert "against the full model at 3000 Hz: RMS differ by at most" in out
+
+
+@pytest.mark.parametrize("value, words", [("-5", "must be a positive finite frequency"),
+                                          ("1e7", "no natural frequency lies above"),
+                                          ("5000", "not carried by single coordinates"),
+                                          ("0.5", "out of range")])
+def test_simulate_refuses_bad_cutoffs(cli, value, words):
+    err = cli.refused("simulate", "masoumi2015-translational", "--mesh-frequency", "3000",
+                      "--condense-above", value)
+    assert "--condense-above" in err and words in err
+
+
+def test_compare_full_needs_a_condensed_model(cli):
+    err = cli.refused("simulate", "masoumi2015-translational", "--mesh-frequency", "3000",
+                      "--periods", "2", "--transient", "2", "--compare-full")
+    assert "--compare-full" in err
+
+
+def test_case_check_prints_the_condensation(cli, tmp_path):
+    from gearbif.model.casefile import dumps_case
+
+    path = tmp_path / "condensed.toml"
+    path.write_text(dumps_case(load_case("masoumi2015-translational").with_(condense_above_hz=3e4)))
+    status, out, err = cli.run("case", "check", str(path))
+    assert status == 0, err
+    assert "condensed above 3e+04 Hz: ring.theta" in out and "carrier.theta" in out
