@@ -153,6 +153,10 @@ def torque_scaling_applies(model_or_case, result: SimulationResult | None = None
     if s is None or not residual <= SHIFT_RTOL:
         reasons.append(NO_SHIFT_VECTOR)
         s = None
+    elif model.condensation is not None:
+        # on the state's coordinates; a condensed coordinate's share follows from its
+        # static balance, which the shift satisfies (K_b s = 0, w_m . s = b_m)
+        s = s[np.asarray(model.state_index)]
     if result is not None:
         if tuple(result.dof_names) != tuple(model.dof_names):
             raise CaseError("result: its coordinates do not match the model "
