@@ -128,6 +128,7 @@ def verdicts(ms, freqs=(3000.0, 5300.0)):
     from gearbif.analysis.verdict import classify_operating_point
 
     print("\n4. regime verdicts (default options)")
+    classify_operating_point(next(iter(ms.values())), freqs[0])   # compile outside the timings
     for f in freqs:
         for name, m in ms.items():
             t = cpu()
