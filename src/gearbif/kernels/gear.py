@@ -27,181 +27,81 @@ Events: ``h_{2m} = D_m - b_m`` (contact loss / drive contact) and
 """
 
 import numpy as np
-from numba import njit
 
+from . import gear_condense as gc
+from . import gear_full as gf
 from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
-
-TWO_PI = 2.0 * np.pi
-
-
-@njit(cache=True, inline="always")
-def _harmonics(t, work, nh):
-    """work[h] = cos(2 pi (h+1) tau), work[nh + h] = sin(2 pi (h+1) tau) (angle-addition recurrence)."""
-    c1 = np.cos(TWO_PI * t)
-    s1 = np.sin(TWO_PI * t)
-    c, s = c1, s1
-    for h in range(nh):
-        work[h] = c
-        work[nh + h] = s
-        c, s = c * c1 - s * s1, s * c1 + c * s1
+from .caching import cached_kernel
+from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_dt, dead_zone  # noqa: F401
 
 
-@njit(cache=True, inline="always")
-def _series(mean, cc, ss, m, work, nh):
-    """mean + sum_h cc[m, h] cos(2 pi (h+1) tau) + ss[m, h] sin(2 pi (h+1) tau) (harmonics in work)."""
-    val = mean
-    for h in range(cc.shape[1]):
-        val += cc[m, h] * work[h] + ss[m, h] * work[nh + h]
-    return val
-
-
-@njit(cache=True, inline="always")
-def _series_dt(cc, ss, m, work, nh):
-    """d/dtau of the series of row m (harmonics in work)."""
-    val = 0.0
-    for h in range(cc.shape[1]):
-        val += TWO_PI * (h + 1.0) * (ss[m, h] * work[h] - cc[m, h] * work[nh + h])
-    return val
-
-
-@njit(cache=True, inline="always")
-def _deflection(dref, w, idx, m, z):
-    """Delta_m = Delta_ref,m + w_m . z (at most six terms)."""
-    d = dref[m]
-    for j in range(6):
-        d += w[m, j] * z[idx[m, j]]
-    return d
-
-
-@njit(cache=True, inline="always")
-def dead_zone(d, b, s):
-    """g(D) for the contact state s (b = 0: linear)."""
-    if b == 0.0:
-        return d
-    if s > 0:
-        return d - b
-    if s < 0:
-        return d + b
-    return 0.0
-
-
-# reassociation lets LLVM vectorise the dense products; no NaN/inf assumptions
-FAST = {"reassoc", "contract", "nsz"}
-
-
-@njit(cache=True, fastmath=FAST)
+@cached_kernel(fastmath=FAST)
 def gear_rhs(t, y, mode, args, out):
-    """Vector field dy/dtau of the gear model (see module docstring)."""
-    G, par, work = args
-    has_te = G.ec.shape[1] > 0
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    _harmonics(t, work, nh)
-    f = par[0]
-    n = G.minv.shape[0]
-    inv_f2 = 1.0 / (f * f)
-    dT = par[1] - G.t_ref[0]
-    for i in range(n):
-        sk = 0.0
-        for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
-            sk += G.kb_val[p] * y[G.kb_col[p]]
-        sc = 0.0
-        for j in range(n):
-            sc += G.c[i, j] * y[n + j]
-        out[n + i] = G.f0[i] + dT * G.ft[i] - sk - f * sc   # forces, scaled below
-    for m in range(G.kbar.shape[0]):
-        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-        d = _deflection(G.dref, G.w, G.idx, m, y)
-        if has_te:
-            d -= _series(G.ebar[m], G.ec, G.es, m, work, nh)
-        fm = k * dead_zone(d, G.b[m], mode[m])
-        if G.cswitch[m] != 0.0 and (mode[m] != 0 or G.b[m] == 0.0):
-            v = 0.0
-            for j in range(6):
-                v += G.w[m, j] * y[n + G.idx[m, j]]
-            fm += G.cswitch[m] * f * v
-        for j in range(6):
-            out[n + G.idx[m, j]] -= fm * G.w[m, j]
-    for i in range(n):
-        out[i] = y[n + i]
-        out[n + i] *= G.minv[i] * inv_f2
+    """Vector field dy/dtau of the gear model (see module docstring).
 
-
-@njit(cache=True, fastmath=FAST)
-def gear_jvp(t, y, mode, args, V, out):
-    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state).
-
-    J does not depend on y inside one contact state (the system is affine in
-    the state there):
-
-    .. math::
-        J V = \\begin{pmatrix} V_b \\\\ -\\frac{M^{-1}}{f_m^2}\\big[K_b V_a + f_m C V_b
-              + \\sum_{m \\in S} w_m (k_m(\\tau)\\, w_m^T V_a
-              + c_m f_m\\, w_m^T V_b)\\big] \\end{pmatrix},
-        \\qquad V = \\begin{pmatrix} V_a \\\\ V_b \\end{pmatrix},
-
-    S the meshes in contact. Every product runs along the rows of V (the
-    columns are the contiguous axis), so that many columns vectorise; the
-    mesh terms are rank-one row updates. A scratch row of m floats comes from
-    ``work[2 max(H, He):]`` when the caller's buffer is long enough
-    (:meth:`gearbif.model.gear_model.GearModel.args`), else it is allocated.
+    With condensed coordinates (``G.fast``) the state holds the slow ones
+    only; see :mod:`gearbif.kernels.gear_condense`.
     """
     G, par, work = args
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    _harmonics(t, work, nh)
-    f = par[0]
-    n = G.minv.shape[0]
-    ncol = V.shape[1]
-    inv_f2 = 1.0 / (f * f)
-    if work.shape[0] >= 2 * nh + ncol:
-        row = work[2 * nh:2 * nh + ncol]
-    else:
-        row = np.empty(ncol)
-    for i in range(n):
-        o = out[i]
-        vb = V[n + i]
-        for q in range(ncol):
-            o[q] = vb[q]
-    # forces (without the factor -M^{-1} / f^2) accumulate in out[n:]
-    np.dot(G.c, V[n:], out[n:])
-    for i in range(n):
-        o = out[n + i]
-        for q in range(ncol):
-            o[q] *= f
-        for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
-            a = G.kb_val[p]
-            va = V[G.kb_col[p]]
-            for q in range(ncol):
-                o[q] += a * va[q]
-    for m in range(G.kbar.shape[0]):
-        if not (mode[m] != 0 or G.b[m] == 0.0):
-            continue
-        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-        cf = G.cswitch[m] * f
-        for q in range(ncol):
-            row[q] = 0.0
-        for j in range(6):
-            wk = k * G.w[m, j]
-            va = V[G.idx[m, j]]
-            for q in range(ncol):
-                row[q] += wk * va[q]
-            if cf != 0.0:
-                wc = cf * G.w[m, j]
-                vb = V[n + G.idx[m, j]]
-                for q in range(ncol):
-                    row[q] += wc * vb[q]
-        for j in range(6):
-            wj = G.w[m, j]
-            o = out[n + G.idx[m, j]]
-            for q in range(ncol):
-                o[q] += wj * row[q]
-    for i in range(n):
-        sc = -G.minv[i] * inv_f2
-        o = out[n + i]
-        for q in range(ncol):
-            o[q] *= sc
+    if G.fast.shape[0] > 0:
+        gc.rhs_condensed(t, y, mode, G, par, work, out)
+        return
+    gf._rhs_full(t, y, mode, G, par, work, out)
 
 
-@njit(cache=True)
+
+@cached_kernel(fastmath=FAST)
+def gear_jvp(t, y, mode, args, V, out):
+    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`gear_full._jvp_full`)."""
+    G, par, work = args
+    if G.fast.shape[0] > 0:
+        gc.jvp_condensed(t, mode, G, par, work, V, out)
+        return
+    gf._jvp_full(t, mode, G, par, work, V, out)
+
+
+
+@cached_kernel
+def gear_events(t, y, mode, args, out):
+    """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
+    G, par, work = args
+    if G.fast.shape[0] > 0:
+        gc.events_condensed(t, y, mode, G, par, work, out)
+        return
+    gf._events_full(t, y, mode, G, par, work, out)
+
+
+
+@cached_kernel
+def gear_event_grad(i, t, y, mode, args, grad):
+    """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
+    G, par, work = args
+    if G.fast.shape[0] > 0:
+        gc.event_grad_condensed(i, t, y, mode, G, par, work, grad)
+        return
+    gf._event_grad_full(i, t, mode, G, par, work, grad)
+
+
+
+@cached_kernel
+def gear_mode_from_state(t, y, args, mode):
+    """Contact state of every mesh from the deflections.
+
+    A zero event function counts as its positive side (the integrator's
+    convention): D = b is drive contact, D = -b is separated. With condensed
+    coordinates the deflections depend on the contact state through z_f: the
+    state is iterated to a consistent one from all meshes in drive contact
+    (at most 4 nm + 1 rounds; the last one is kept).
+    """
+    G, par, work = args
+    if G.fast.shape[0] > 0:
+        gc.mode_condensed(t, y, G, par, work, mode)
+        return
+    gf._mode_full(t, y, G, par, work, mode)
+
+
+
+@cached_kernel
 def gear_jacobian(t, y, mode, args, out):
     """Dense Jacobian (2n, 2n) of gear_rhs (for tests and small Newton systems)."""
     n2 = y.shape[0]
@@ -209,44 +109,7 @@ def gear_jacobian(t, y, mode, args, out):
     gear_jvp(t, y, mode, args, eye, out)
 
 
-@njit(cache=True)
-def gear_events(t, y, mode, args, out):
-    """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
-    G, par, work = args
-    has_te = G.ec.shape[1] > 0
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    if has_te:
-        _harmonics(t, work, nh)
-    for m in range(G.kbar.shape[0]):
-        if G.b[m] == 0.0:
-            out[2 * m] = 1.0
-            out[2 * m + 1] = 1.0
-            continue
-        d = _deflection(G.dref, G.w, G.idx, m, y)
-        if has_te:
-            d -= _series(G.ebar[m], G.ec, G.es, m, work, nh)
-        out[2 * m] = d - G.b[m]
-        out[2 * m + 1] = d + G.b[m]
-
-
-@njit(cache=True)
-def gear_event_grad(i, t, y, mode, args, grad):
-    """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
-    G, par, work = args
-    has_te = G.ec.shape[1] > 0
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    _harmonics(t, work, nh)
-    n = G.minv.shape[0]
-    m = i // 2
-    grad[:] = 0.0
-    if G.b[m] == 0.0:
-        return          # a linear mesh has the constant event function 1
-    for j in range(6):
-        grad[G.idx[m, j]] += G.w[m, j]
-    grad[2 * n] = -_series_dt(G.ec, G.es, m, work, nh)
-
-
-@njit(cache=True)
+@cached_kernel
 def gear_on_event(i, direction, t, y, mode, args):
     """Contact-state transitions: h_2m rising 0->+1 / falling +1->0; h_2m+1 rising -1->0 / falling 0->-1."""
     m = i // 2
@@ -256,31 +119,7 @@ def gear_on_event(i, direction, t, y, mode, args):
         mode[m] = 0 if direction > 0 else -1
 
 
-@njit(cache=True)
-def gear_mode_from_state(t, y, args, mode):
-    """Contact state of every mesh from the deflections.
-
-    A zero event function counts as its positive side (the integrator's
-    convention): D = b is drive contact, D = -b is separated.
-    """
-    G, par, work = args
-    has_te = G.ec.shape[1] > 0
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    _harmonics(t, work, nh)
-    for m in range(G.kbar.shape[0]):
-        d = _deflection(G.dref, G.w, G.idx, m, y)
-        if has_te:
-            d -= _series(G.ebar[m], G.ec, G.es, m, work, nh)
-        b = G.b[m]
-        if b == 0.0 or d >= b:
-            mode[m] = 1
-        elif d < -b:
-            mode[m] = -1
-        else:
-            mode[m] = 0
-
-
-@njit(cache=True)
+@cached_kernel
 def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
     """Mesh deflection Delta (without e), elastic force k g(Delta - e) and stiffness at samples."""
     G, par, work = args
@@ -289,9 +128,14 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
     for p in range(ts.shape[0]):
         t = ts[p]
         _harmonics(t, work, nh)
+        y = ys[p]
+        if G.fast.shape[0] > 0:
+            yf, of, A, r, g = gc._state_scratch(G, work, nh)
+            gc.expand_state(t, ys[p], modes[p], G, par, work, nh, yf, A, r)
+            y = yf
         for m in range(G.kbar.shape[0]):
             k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-            delta = _deflection(G.dref, G.w, G.idx, m, ys[p])
+            delta = _deflection(G.dref, G.w, G.idx, m, y)
             e = _series(G.ebar[m], G.ec, G.es, m, work, nh) if has_te else 0.0
             d = delta - e
             defl[p, m] = delta
@@ -299,14 +143,14 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
             stiff[p, m] = k
 
 
-@njit(cache=True)
+@cached_kernel
 def gear_event_values(ts, ys, modes, args, out):
     """Event functions (2 nm) at samples: ``out[p] = h(ts[p], ys[p])`` (see :func:`gear_events`)."""
     for p in range(ts.shape[0]):
         gear_events(ts[p], ys[p], modes[p], args, out[p])
 
 
-@njit(cache=True)
+@cached_kernel
 def rhs_of_state(t, y, args, mode, out):
     """gear_rhs with the contact state taken from the deflections at (t, y) (into ``mode``).
 
@@ -316,7 +160,7 @@ def rhs_of_state(t, y, args, mode, out):
     gear_rhs(t, y, mode, args, out)
 
 
-@njit(cache=True)
+@cached_kernel
 def jacobian_of_state(t, y, args, mode, out):
     """Dense Jacobian (2n, 2n) of :func:`rhs_of_state` (contact state from the deflections)."""
     gear_mode_from_state(t, y, args, mode)
