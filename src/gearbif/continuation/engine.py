@@ -45,6 +45,7 @@ import numpy as np
 
 from .branch import Branch, SpecialPoint
 from .events import MULTIPLIER_KINDS, Probe, bracket_search, critical_multiplier, multiplier_counts
+from .hermite import StepCurve, hermite_extrapolation
 from .newton import (NewtonResult, arclength_weights, newton_bordered, newton_fixed_parameter,
                      weighted_dot, weighted_norm)
 from .options import ContinuationOptions
@@ -53,6 +54,11 @@ from .problem import ContinuationProblem, EvaluationCounter
 __all__ = ["continuation", "branch_tangent"]
 
 ProgressCallback = Callable[[int, np.ndarray, float, float], object]
+
+
+def _complete(derivs) -> bool:
+    """Both F_u and F_p are known."""
+    return derivs is not None and all(v is not None for v in derivs)
 
 
 class _CallbackError(Exception):
@@ -127,21 +133,6 @@ def _tangent_and_derivatives(problem, u, p, theta, reference, counter):
         if reference is not None and weighted_dot(z, reference, w) < 0:
             z = -z
     return z / weighted_norm(z, w), (jac, fp)
-
-
-def hermite_extrapolation(x0: np.ndarray, t0: np.ndarray, x1: np.ndarray, t1: np.ndarray,
-                          h: float, ds: float) -> np.ndarray:
-    """The cubic Hermite curve through (x0, t0) at s = -h and (x1, t1) at s = 0, at s = ds.
-
-    With sigma = 1 + s/h: x(s) = h00 x0 + h h10 t0 + h01 x1 + h h11 t1,
-    h00 = 2 sigma^3 - 3 sigma^2 + 1, h10 = sigma^3 - 2 sigma^2 + sigma,
-    h01 = -2 sigma^3 + 3 sigma^2, h11 = sigma^3 - sigma^2 (t: unit tangents in
-    arclength, h: the arclength between the points).
-    """
-    sg = 1.0 + ds / h
-    s2, s3 = sg * sg, sg * sg * sg
-    return ((2 * s3 - 3 * s2 + 1) * x0 + h * (s3 - 2 * s2 + sg) * t0
-            + (-2 * s3 + 3 * s2) * x1 + h * (s3 - s2) * t1)
 
 
 def continuation(problem: ContinuationProblem, u0: np.ndarray, p0: float,
@@ -224,10 +215,11 @@ class _Run:
         return _tangent_and_derivatives(self.problem, u, p, self.opt.theta, reference,
                                         self.counter)
 
-    def _newton_options(self, derivs) -> dict:
+    def _newton_options(self, derivs, anticipate: bool = False) -> dict:
+        """Corrector options; ``anticipate``: a monitor is evaluated at the solution."""
         opt = self.opt
         return dict(tol=opt.newton_tol, max_iter=opt.newton_max_iter, update=opt.jacobian_update,
-                    derivatives=derivs, refresh_ratio=opt.refresh_ratio)
+                    derivatives=derivs, refresh_ratio=opt.refresh_ratio, anticipate=anticipate)
 
     def _make_point(self, u: np.ndarray, p: float, tangent: np.ndarray | None,
                     iterations: int, ds: float, derivs: tuple | None = None,
@@ -349,7 +341,7 @@ class _Run:
                 guess = cur.u + lam * (u_new - cur.u)
                 chord = (cur.derivs[0], None) if cur.derivs is not None else None
                 res = self._count(newton_fixed_parameter(prob, guess, bound,
-                                                         **self._newton_options(chord)))
+                                                         **self._newton_options(chord, True)))
                 if not res.converged:
                     return ("bound", (f"step crossed {name}={bound:.10g} but the point on the "
                                       f"bound did not converge ({res.reason}); last point "
@@ -400,8 +392,15 @@ class _Run:
         """
         opt = self.opt
         pred = cur.x + ds * d if guess is None else guess
+        derivs = cur.derivs
+        prev = self.points[-2] if len(self.points) >= 2 else None
+        if opt.extrapolate_derivatives and prev is not None and cur.ds > 0.0 \
+                and _complete(cur.derivs) and _complete(prev.derivs):
+            # (F_u, F_p) at the predicted point, linear in the arclength through the last two
+            c = ds / cur.ds
+            derivs = tuple(a + c * (a - b) for a, b in zip(cur.derivs, prev.derivs))
         res = self._count(newton_bordered(self.problem, pred[:-1], pred[-1], cur.u, cur.p, d, ds,
-                                          theta=opt.theta, **self._newton_options(cur.derivs)))
+                                          theta=opt.theta, **self._newton_options(derivs, True)))
         if not res.converged:
             return None, f"Newton {res.reason} (ds={ds:.3g})"
         try:
@@ -496,6 +495,18 @@ class _Run:
         pairs = [(q, r) for q, r in zip(probes[:-1], probes[1:]) if not q.right and r.right]
         return min(pairs, key=lambda qr: qr[1].s - qr[0].s) if pairs else (a, b)
 
+    def _history(self, left: _Point, index: int, d: np.ndarray, kind: str, i: int) -> tuple:
+        """The branch point before the step's left end as a probe at its chord coordinate
+        (s < 0), for the first interpolation estimate; () if there is none."""
+        if index < 1 or self.points[index] is not left:
+            return ()
+        before = self.points[index - 1]
+        s = weighted_dot(d, before.x - left.x, self.w)
+        value = self._value(before, kind, i)
+        if not (s < 0.0 and math.isfinite(value)):
+            return ()
+        return (Probe(s, before.p, value, False, before),)
+
     def _locate(self, left: _Point, right: _Point, index: int, kind: str, i: int,
                 shared: list):
         """(the special point or None, the bracket's end past the event)."""
@@ -506,15 +517,28 @@ class _Run:
         a0, b0 = self._start_bracket(left, right, s_right, kind, i, shared)
         need_monitor = kind != "fold"
         test_kind = i >= 0
+        interpolation = opt.locate_method == "interpolation"
+        curve = None
+        if interpolation and left.tangent is not None and right.tangent is not None:
+            curve = StepCurve(left.x, left.tangent, right.x, right.tangent, self.w)
 
         def probe(s: float, a: Probe, b: Probe) -> Probe | None:
-            lam = (s - a.s) / (b.s - a.s)
-            guess = a.payload.x + lam * (b.payload.x - a.payload.x)
-            # chord Jacobian: that of the nearer bracket end that has one
+            if curve is not None:
+                guess = curve.guess(s, a.s, a.payload.x, b.s, b.payload.x)
+            else:
+                lam = (s - a.s) / (b.s - a.s)
+                guess = a.payload.x + lam * (b.payload.x - a.payload.x)
+            # chord Jacobian: that of the nearer bracket end that has one (interpolation:
+            # interpolated between the ends when both have one)
             ends = (a.payload, b.payload) if s - a.s <= b.s - s else (b.payload, a.payload)
             derivs = next((q.derivs for q in ends if q.derivs is not None), left.derivs)
+            if interpolation and a.payload.derivs is not None and b.payload.derivs is not None:
+                lam = (s - a.s) / (b.s - a.s)
+                derivs = tuple(None if da is None or db is None else (1.0 - lam) * da + lam * db
+                               for da, db in zip(a.payload.derivs, b.payload.derivs))
             res = self._count(newton_bordered(prob, guess[:-1], guess[-1], left.u, left.p, d, s,
-                                              theta=opt.theta, **self._newton_options(derivs)))
+                                              theta=opt.theta,
+                                              **self._newton_options(derivs, test_kind)))
             if not res.converged:
                 return None
             tangent = None
@@ -537,8 +561,12 @@ class _Run:
                          point)
 
         if opt.locate_special_points:
+            unnarrowed = a0.payload is left and b0.payload is right
+            history = self._history(left, index, d, kind, i) if interpolation and unnarrowed \
+                else ()
             result = bracket_search(probe, a0, b0, tol_s=opt.locate_tol_s, tol_p=opt.locate_tol_p,
-                                    use_p=kind != "fold", max_iter=opt.max_bisection_steps)
+                                    use_p=kind != "fold", max_iter=opt.max_bisection_steps,
+                                    method=opt.locate_method, history=history)
             a, b = result.left, result.right
             located, iterations = result.converged, result.iterations
             best = result.best()

@@ -117,9 +117,30 @@ def _assemble(jac, fp, border, n):
     return mat
 
 
+ANTICIPATION = 10.0
+"""An iterate is expected to be the last when its predicted residual is below this times tol."""
+
+
+def expect_converged(norms: list, tol: float) -> bool:
+    """Whether the next iterate is expected to meet ``tol``, from the residual norms so far.
+
+    After two or more residuals: the last contraction repeated,
+    :math:`r_k^2 / r_{k-1} \\le` ``ANTICIPATION`` tol. After one: :math:`r_0 \\le 10^3` tol
+    (a first step contracts by 1e-2 to 1e-3 with reused derivatives). Before any: False.
+    A wrong guess costs only what the problem's ``final_residual`` adds.
+    """
+    if not norms:
+        return False
+    if len(norms) == 1:
+        return norms[0] <= 1e3 * tol
+    rate = norms[-1] / norms[-2] if norms[-2] > 0 else 0.0
+    return rate < 1.0 and norms[-1] * rate <= ANTICIPATION * tol
+
+
 def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, max_iter: int,
             border: tuple[np.ndarray, np.ndarray, float] | None, update: str = "newton",
-            derivatives: tuple | None = None, refresh_ratio: float = 0.5) -> NewtonResult:
+            derivatives: tuple | None = None, refresh_ratio: float = 0.5,
+            anticipate: bool = False) -> NewtonResult:
     """Shared Newton loop; ``border = (row, x_ref, ds)`` adds N = row.(x - x_ref) - ds.
 
     ``update``: ``"newton"`` evaluates the derivatives at every iterate;
@@ -128,6 +149,8 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
     ``"broyden"`` updates the state rows of that matrix by Broyden's rank-one
     formula after every step. Both refresh the derivatives at the current
     iterate when the residual contracts by less than ``refresh_ratio`` or grows.
+    ``anticipate``: evaluate the residual at an iterate expected to converge
+    (:func:`expect_converged`) as the problem's final residual.
     """
     counter = EvaluationCounter()
     u = np.array(u, dtype=float, copy=True)
@@ -149,7 +172,8 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
 
     for it in range(max_iter + 1):
         try:
-            res = problem.evaluate_residual(u, p, counter)
+            res = problem.evaluate_residual(u, p, counter,
+                                            anticipate and expect_converged(norms, tol))
         except Exception as exc:
             return result(False, it, np.inf,
                           f"residual raised {type(exc).__name__}: {exc} at p={p:.10g}")
@@ -203,8 +227,8 @@ def _newton(problem: ContinuationProblem, u: np.ndarray, p: float, tol: float, m
 
 def newton_fixed_parameter(problem: ContinuationProblem, u_guess: np.ndarray, p: float, *,
                            tol: float = 1e-10, max_iter: int = 10, update: str = "newton",
-                           derivatives: tuple | None = None,
-                           refresh_ratio: float = 0.5) -> NewtonResult:
+                           derivatives: tuple | None = None, refresh_ratio: float = 0.5,
+                           anticipate: bool = False) -> NewtonResult:
     """Solve F(u, p) = 0 for u at fixed p (Newton on F_u du = -F).
 
     Parameters
@@ -214,9 +238,9 @@ def newton_fixed_parameter(problem: ContinuationProblem, u_guess: np.ndarray, p:
     p : float
     tol, max_iter : float, int
         Tolerance on |F|_inf and maximum number of updates.
-    update, derivatives, refresh_ratio :
-        Jacobian reuse, as for :func:`newton_bordered` (``derivatives`` =
-        (F_u, None) here).
+    update, derivatives, refresh_ratio, anticipate :
+        Jacobian reuse and final residuals, as for :func:`newton_bordered`
+        (``derivatives`` = (F_u, None) here).
 
     Returns
     -------
@@ -224,14 +248,14 @@ def newton_fixed_parameter(problem: ContinuationProblem, u_guess: np.ndarray, p:
         Never raises; see ``converged`` and ``reason``.
     """
     return _newton(problem, np.asarray(u_guess, dtype=float), float(p), tol, max_iter, None,
-                   _check_update(update), derivatives, refresh_ratio)
+                   _check_update(update), derivatives, refresh_ratio, anticipate)
 
 
 def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: float,
                     u_ref: np.ndarray, p_ref: float, direction: np.ndarray, ds: float, *,
                     theta: float, tol: float = 1e-10, max_iter: int = 10,
                     update: str = "newton", derivatives: tuple | None = None,
-                    refresh_ratio: float = 0.5) -> NewtonResult:
+                    refresh_ratio: float = 0.5, anticipate: bool = False) -> NewtonResult:
     """Pseudo-arclength corrector: solve F = 0, <t, x - x_ref>_theta = ds.
 
     Parameters
@@ -265,6 +289,12 @@ def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: 
         flow map without its monodromy).
     derivatives : (F_u, F_p), optional
     refresh_ratio : float in (0, 1)
+    anticipate : bool
+        At an iterate expected to converge (:func:`expect_converged`: from the
+        contraction of the residuals so far) evaluate the problem's
+        ``final_residual`` (if it has one) instead of ``residual``: for a
+        caller that evaluates the monitor at the solution. The iterates do not
+        change.
 
     Returns
     -------
@@ -277,7 +307,7 @@ def newton_bordered(problem: ContinuationProblem, u_guess: np.ndarray, p_guess: 
     x_ref = np.concatenate([u_ref, [float(p_ref)]])
     border = (weights * direction, x_ref, float(ds))
     return _newton(problem, np.asarray(u_guess, dtype=float), float(p_guess), tol, max_iter, border,
-                   _check_update(update), derivatives, refresh_ratio)
+                   _check_update(update), derivatives, refresh_ratio, anticipate)
 
 
 def _check_update(update: str) -> str:

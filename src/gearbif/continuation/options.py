@@ -79,6 +79,12 @@ class ContinuationOptions:
         derivatives for its tangent, so folds and multipliers are unchanged.
     refresh_ratio : float
         Contraction factor below which a reused Jacobian is kept, in (0, 1).
+    extrapolate_derivatives : bool
+        With ``"chord"`` or ``"broyden"``: start the step's corrector from
+        :math:`D_k + (ds / h_k)(D_k - D_{k-1})`, D = (F_u, F_p) at the last two
+        points an arclength :math:`h_k` apart, the derivatives extrapolated to the
+        predicted point (error :math:`O(ds^2)` instead of :math:`O(ds)`: fewer
+        iterations where the branch is smooth), instead of :math:`D_k`.
     target_newton_iterations : int
         Target k* of the step adaptation.
     grow_factor, shrink_factor : float
@@ -106,6 +112,14 @@ class ContinuationOptions:
         (not used for folds, where p is stationary).
     max_bisection_steps : int
         Maximum bracketing iterations per special point.
+    locate_method : {"regula_falsi", "interpolation"}
+        How the bracket shrinks (:func:`~gearbif.continuation.events.bracket_search`):
+        Illinois regula falsi on the bracket ends, the probes' initial guesses on the
+        chord between them; or inverse quadratic interpolation through the last three
+        probes (the first through the point before the step), the guesses on the
+        step's cubic Hermite curve (:class:`~gearbif.continuation.hermite.StepCurve`).
+        Both stop at the same tolerances; the second needs fewer probes and fewer
+        corrector iterations per probe on smooth test values.
     multiplier_tol : float
         A multiplier counts as outside the unit circle if |mu| > 1 + multiplier_tol.
     multiplier_real_tol : float
@@ -126,6 +140,7 @@ class ContinuationOptions:
     newton_max_iter: int = 10
     jacobian_update: str = "newton"
     refresh_ratio: float = 0.5
+    extrapolate_derivatives: bool = False
     target_newton_iterations: int = 4
     grow_factor: float = 1.5
     shrink_factor: float = 0.5
@@ -137,6 +152,7 @@ class ContinuationOptions:
     locate_tol_s: float = 1e-10
     locate_tol_p: float = 1e-10
     max_bisection_steps: int = 60
+    locate_method: str = "regula_falsi"
     multiplier_tol: float = 0.0
     multiplier_real_tol: float = 1e-8
     detect_loop: bool = True
@@ -168,6 +184,9 @@ class ContinuationOptions:
                              f"{self.jacobian_update!r}")
         if not (isinstance(self.refresh_ratio, (int, float)) and 0.0 < self.refresh_ratio < 1.0):
             raise ValueError(f"refresh_ratio: must be in (0, 1), got {self.refresh_ratio!r}")
+        if self.locate_method not in ("regula_falsi", "interpolation"):
+            raise ValueError(f"locate_method: must be 'regula_falsi' or 'interpolation', got "
+                             f"{self.locate_method!r}")
         if self.predictor not in ("tangent", "secant", "hermite"):
             raise ValueError(f"predictor: must be 'tangent', 'secant' or 'hermite', got "
                              f"{self.predictor!r}")

@@ -108,6 +108,12 @@ class ContinuationProblem:
         multiplier event) the key ``"multipliers"``. The located point then
         gets the full ``monitor`` once. Without it every probe evaluates
         ``monitor``.
+    final_residual : callable ``(u, p) -> (n,) array``, optional
+        The same F, called instead of ``residual`` at an iterate the corrector
+        expects to be its last one before a monitor is evaluated there (see
+        :func:`~gearbif.continuation.newton.newton_bordered`): a problem whose
+        monitor integrates the trajectory the residual integrates may compute
+        the monitor's data in the same integration.
     describe : callable ``(u, p) -> str``, optional
         Human-readable description of the solution (what the orbit was doing),
         appended to stop reasons.
@@ -126,6 +132,7 @@ class ContinuationProblem:
     test_functions: Callable[[np.ndarray, float, Mapping[str, Any]], np.ndarray] | None = None
     test_names: tuple[str, ...] = ()
     probe_monitor: Callable[[np.ndarray, float, str], Mapping[str, Any]] | None = None
+    final_residual: Callable[[np.ndarray, float], np.ndarray] | None = None
     describe: Callable[[np.ndarray, float], str] | None = None
     p_min: float = -math.inf
     p_max: float = math.inf
@@ -139,6 +146,7 @@ class ContinuationProblem:
         _check_callable("monitor", self.monitor, False)
         _check_callable("test_functions", self.test_functions, False)
         _check_callable("probe_monitor", self.probe_monitor, False)
+        _check_callable("final_residual", self.final_residual, False)
         _check_callable("describe", self.describe, False)
         names = tuple(self.test_names)
         if not all(isinstance(s, str) and s for s in names):
@@ -163,11 +171,16 @@ class ContinuationProblem:
 
     # ------------------------------------------------------------------ evaluation
     def evaluate_residual(self, u: np.ndarray, p: float,
-                          counter: EvaluationCounter | None = None) -> np.ndarray:
-        """F(u, p) as a float (n,) array; raises ValueError on a wrong shape."""
+                          counter: EvaluationCounter | None = None,
+                          final: bool = False) -> np.ndarray:
+        """F(u, p) as a float (n,) array; raises ValueError on a wrong shape.
+
+        ``final``: the caller expects (u, p) to be its last iterate (``final_residual``
+        is used if given)."""
         if counter is not None:
             counter.residual += 1
-        value = np.asarray(self.residual(u, p), dtype=float)
+        fn = self.final_residual if final and self.final_residual is not None else self.residual
+        value = np.asarray(fn(u, p), dtype=float)
         if value.shape != (u.size,):
             raise ValueError(f"residual returned shape {value.shape}, expected ({u.size},)")
         return value
