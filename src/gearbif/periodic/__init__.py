@@ -12,9 +12,10 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     **dict.fromkeys(("FlowCounters", "FlowInfo", "FlowMap", "GearFlowMap", "OdeFlowMap",
                      "contact_signature"), ".flowmap"),
-    **dict.fromkeys(("GrazingMargins", "OrbitSamples", "gear_periodic_orbit", "grazing_margins",
-                     "initial_guess", "orbit_samples", "orbit_samples_and_margins"),
+    **dict.fromkeys(("OrbitSamples", "gear_periodic_orbit", "initial_guess", "orbit_samples"),
                     ".gear_orbits"),
+    **dict.fromkeys(("GrazingMargins", "grazing_margins", "orbit_samples_and_margins"),
+                    ".grazing"),
     **dict.fromkeys(("STABILITY_TOL", "PeriodicOrbit", "ShootingOptions", "ShootingSystem",
                      "find_periodic_orbit", "floquet", "is_stable", "stability_margin"),
                     ".shooting"),

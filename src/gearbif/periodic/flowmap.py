@@ -315,8 +315,21 @@ class GearFlowMap(FlowMap):
     def _key(self, x: np.ndarray, p: float) -> tuple:
         return (x.tobytes(), self.frequency_and_torque(p), self.period_k)
 
-    def _pass(self, x, p, with_monodromy: bool, rtol: float, atol: float):
-        """One integration over the period: (x_end, M or None, FlowInfo), counted."""
+    def sampled(self, x, p, tau_out):
+        """The plain map at ``rtol`` with dense output at ``tau_out`` (sorted, in
+        [0, period_k]): ``(x_end, info, flow)``, ``flow`` the integration's
+        :class:`~gearbif.integrate.flow.FlowResult` (``y_out``, ``mode_out``). Its end
+        state is that of ``self(x, p)`` (the steps do not depend on the output), and it
+        counts as that evaluation: the split monodromy at (x, p) reuses it."""
+        x = self._check_state(x)
+        x_end, _, info, fr = self._pass(x, p, False, self.rtol, self.atol, tau_out, True)
+        self._last_plain = (self._key(x, p), x_end, info)
+        return x_end.copy(), info, fr
+
+    def _pass(self, x, p, with_monodromy: bool, rtol: float, atol: float, tau_out=None,
+              with_flow: bool = False):
+        """One integration over the period: (x_end, M or None, FlowInfo), counted
+        (``with_flow``: and the FlowResult, sampled at ``tau_out``)."""
         args = self.args(p)
         mode0 = initial_mode(self.model, args, 0.0, x)
         # zero columns: no variational equations (same compiled kernel either way)
@@ -324,15 +337,15 @@ class GearFlowMap(FlowMap):
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
         wall = time.perf_counter()
         fr = gear_flow(self.model, args, x, 0.0, float(self.period_k), rtol=rtol,
-                       atol=atol, mode0=mode0, V0=V0, max_steps=self.max_steps,
-                       max_events=self.max_events, counters=cnt)
+                       atol=atol, mode0=mode0, V0=V0, tau_out=tau_out,
+                       max_steps=self.max_steps, max_events=self.max_events, counters=cnt)
         seconds = time.perf_counter() - wall
         self.counters.add(cnt, with_monodromy, seconds)
         ok = fr.ok and fr.tau_end >= self.period_k - 1e-9 and bool(np.all(np.isfinite(fr.y_end)))
         info = FlowInfo(ok, _message(ok, fr), fr.event_tau, fr.event_index,
                         fr.event_sign, mode0, fr.mode_end, {**_kernel_counts(cnt), "seconds": seconds})
         M = fr.V_end if with_monodromy else None
-        return fr.y_end, M, info
+        return (fr.y_end, M, info, fr) if with_flow else (fr.y_end, M, info)
 
     def _split_monodromy(self, x, p):
         """End state at ``rtol``, monodromy from a pass at ``monodromy_rtol`` (class docstring)."""

@@ -4,11 +4,8 @@
   on :class:`GearFlowMap`, started by default from the end of a short
   transient (200 mesh periods from the static equilibrium).
 * :func:`orbit_samples` -- the orbit's time history in SI units (plots, RMS).
-* :func:`grazing_margins` -- per mesh, the minima over the period of the event
-  functions :math:`h_{2m} = D_m - b_m` (distance to contact loss) and
-  :math:`h_{2m+1} = D_m + b_m` (distance to back-side contact), with
-  :math:`D_m = \\Delta_m - e_m(\\tau)`. A sign change of a minimum along a
-  branch is a grazing bifurcation (the continuation's test functions).
+
+The grazing margins of an orbit are in :mod:`gearbif.periodic.grazing`.
 """
 
 from __future__ import annotations
@@ -21,24 +18,29 @@ import numpy as np
 
 from ..integrate.flow import gear_flow
 from ..integrate.partial import computed_count, mark_uncomputed, stopped_at
-from ..integrate.result import (FailedRunError, RunStatus, SampledRun, SimulationResult,
-                                rms_about_mean, select_quantity)
+from ..integrate.result import (FailedRunError, SampledRun, SimulationResult, rms_about_mean,
+                                select_quantity)
 from ..integrate.simulate import as_model, mesh_quantities, radii_of
-from ..kernels import gear as gk
+from ..kernels import rk
 from ..model.case import CaseError
 from ..model.limits import check_rtol
 from .flowmap import GearFlowMap
 from .shooting import PeriodicOrbit, ShootingOptions, find_periodic_orbit
 
-__all__ = ["gear_periodic_orbit", "orbit_samples", "OrbitSamples", "grazing_margins",
-           "GrazingMargins", "orbit_samples_and_margins", "initial_guess"]
+__all__ = ["gear_periodic_orbit", "orbit_samples", "OrbitSamples", "initial_guess"]
 
 
-def _flow(model, args, y0, tau1, tau_out, rtol, atol, max_steps=100_000_000):
-    """Plain gear flow from tau = 0 with the variational specialisation (zero columns)."""
-    return gear_flow(model, args, y0, 0.0, float(tau1), rtol=rtol, atol=atol,
-                     V0=np.empty((y0.shape[0], 0)), tau_out=tau_out, max_steps=max_steps,
-                     max_events=0)
+def _flow(model, args, y0, tau1, tau_out, rtol, atol, max_steps=100_000_000, counters=None):
+    """Plain gear flow from tau = 0 with the variational specialisation (zero columns);
+    its cost is added to ``counters`` (a :class:`~gearbif.periodic.FlowCounters`) if given."""
+    cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
+    wall = time.perf_counter()
+    fr = gear_flow(model, args, y0, 0.0, float(tau1), rtol=rtol, atol=atol,
+                   V0=np.empty((y0.shape[0], 0)), tau_out=tau_out, max_steps=max_steps,
+                   max_events=0, counters=cnt)
+    if counters is not None:
+        counters.add(cnt, False, time.perf_counter() - wall)
+    return fr
 
 
 def initial_guess(model, mesh_frequency_hz: float, torque: float, initial, transient_periods: int,
@@ -207,13 +209,14 @@ def _tolerances(model, orbit):
 
 
 def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100, *,
-                  max_steps: int = 100_000_000) -> OrbitSamples:
+                  max_steps: int = 100_000_000, counters=None) -> OrbitSamples:
     """Integrate the orbit once from its start state and sample it (SI units).
 
     ``samples_per_period`` samples per mesh period, over the whole orbit
     (``period_k`` mesh periods), at most ``max_steps`` integration steps. An
     integration that fails keeps the samples computed before it stopped and
-    marks the rest (see :class:`OrbitSamples`).
+    marks the rest (see :class:`OrbitSamples`). ``counters``: a
+    :class:`~gearbif.periodic.FlowCounters` the integration's cost is added to.
     """
     model = as_model(model)
     if not isinstance(samples_per_period, (int, np.integer)) or samples_per_period < 1:
@@ -223,7 +226,7 @@ def orbit_samples(model, orbit: PeriodicOrbit, samples_per_period: int = 100, *,
     k = orbit.period_k
     tau = _grid(k, samples_per_period)
     fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
-               _step_limit(max_steps))
+               _step_limit(max_steps), counters)
     return _samples(model, args, f, k, tau, fr.y_out, fr.mode_out, fr)
 
 
@@ -244,199 +247,9 @@ def _samples(model, args, f, k, tau, y_out, mode_out, fr) -> OrbitSamples:
                         computed_samples=count)
 
 
-@dataclass(frozen=True)
-class GrazingMargins(RunStatus):
-    """Per mesh, the minima over the orbit of D - b and of D + b [m].
-
-    Attributes
-    ----------
-    mesh_names : tuple of str
-    half_backlash : (nm,) b [m]
-    loss : (nm,) min over the period of D - b: > 0 the teeth never separate on
-        the drive side; < 0 they do (its magnitude: how deep into the gap).
-    back : (nm,) min over the period of D + b: > 0 no back-side contact.
-    loss_tau, back_tau : (nm,) where the minima are [mesh cycles from the start].
-    status : "ok" or what failed and where (every margin NaN then).
-    Linear meshes (b = 0) have NaN margins.
-    """
-
-    mesh_names: tuple
-    half_backlash: np.ndarray
-    loss: np.ndarray
-    back: np.ndarray
-    loss_tau: np.ndarray
-    back_tau: np.ndarray
-    status: str
-
-    def test_functions(self) -> np.ndarray:
-        """[loss / b, back / b] over the meshes with backlash (grazing where one changes sign).
-
-        Refuses margins whose integration failed (:class:`FailedRunError`).
-        """
-        self.require_success("grazing test functions")
-        nl = self.half_backlash > 0
-        return np.concatenate([self.loss[nl] / self.half_backlash[nl],
-                               self.back[nl] / self.half_backlash[nl]])
-
-    def as_dict(self) -> dict:
-        return {name: {"loss": float(self.loss[m]), "back": float(self.back[m]),
-                       "loss_tau": float(self.loss_tau[m]), "back_tau": float(self.back_tau[m])}
-                for m, name in enumerate(self.mesh_names)}
-
-
-def _event_values(model, args, taus, ys, modes):
-    out = np.empty((taus.size, 2 * model.n_mesh))
-    gk.gear_event_values(np.ascontiguousarray(taus, dtype=float), np.ascontiguousarray(ys),
-                         np.ascontiguousarray(modes, dtype=np.int64), args, out)
-    return out
-
-
-def _local_minima(h: np.ndarray, count: int) -> np.ndarray:
-    """Indices of the lowest ``count`` local minima of a periodic sequence."""
-    left = np.roll(h, 1)
-    right = np.roll(h, -1)
-    idx = np.flatnonzero((h <= left) & (h <= right))
-    if idx.size == 0:
-        idx = np.array([int(np.argmin(h))])
-    return idx[np.argsort(h[idx])][:count]
-
-
-def _parabola_vertex(t: np.ndarray, h: np.ndarray) -> tuple[float, float]:
-    """Vertex of the parabola through three points (falls back to the middle point)."""
-    t0, t1, t2 = t
-    h0, h1, h2 = h
-    d = (t0 - t1) * (t0 - t2) * (t1 - t2)
-    a = (t2 * (h1 - h0) + t1 * (h0 - h2) + t0 * (h2 - h1)) / d
-    b = (t2 * t2 * (h0 - h1) + t1 * t1 * (h2 - h0) + t0 * t0 * (h1 - h2)) / d
-    if not a > 0:
-        return t1, h1
-    tv = -b / (2 * a)
-    if not (t0 <= tv <= t2):
-        return t1, h1
-    c = h1 - a * t1 * t1 - b * t1
-    return tv, a * tv * tv + b * tv + c
-
-
 def _step_limit(max_steps) -> int:
     if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
         raise CaseError(f"max_steps: must be a positive integer, got {max_steps!r}")
     return int(max_steps)
 
 
-def grazing_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 200,
-                    refine_points: int = 48, candidates: int = 3, *,
-                    max_steps: int = 100_000_000) -> GrazingMargins:
-    """Distance of a gear orbit to contact loss and to back contact, per mesh.
-
-    The event functions :math:`h_{2m} = D_m - b_m` and :math:`h_{2m+1} = D_m +
-    b_m` are sampled ``samples_per_period`` times per mesh period on the
-    integrator's dense output; around the ``candidates`` lowest local minima
-    of each, the bracket of two sample spacings is resampled with
-    ``refine_points`` points (one more integration for all brackets), and
-    the minimum is the vertex of the parabola through the three finest
-    samples around it. D is smooth near a minimum (z is C^1 in time whatever
-    the contact state, and smooth inside one state), so with fine spacing
-    delta the vertex value errs by O(h'''^2 delta^4 / h''): about 1e-12 b
-    for the defaults on the paper cases, below the integration error.
-    Each of the two integrations takes at most ``max_steps`` steps.
-
-    Returns
-    -------
-    GrazingMargins
-        With NaN margins and the failure as its ``status`` if an integration
-        failed.
-    """
-    model = as_model(model)
-    f, T, args = _orbit_args(model, orbit)
-    rtol, atol = _tolerances(model, orbit)
-    k = orbit.period_k
-    tau = _grid(k, samples_per_period)
-    max_steps = _step_limit(max_steps)
-    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
-               max_steps)
-    return _margins(model, orbit, args, f, tau, fr.y_out, fr.mode_out, fr, samples_per_period,
-                    refine_points, candidates, max_steps)
-
-
-def orbit_samples_and_margins(model, orbit: PeriodicOrbit, samples_per_period: int = 64,
-                              margin_samples_per_period: int = 200, *,
-                              max_steps: int = 100_000_000) -> tuple[OrbitSamples, GrazingMargins]:
-    """:func:`orbit_samples` and :func:`grazing_margins` from one integration of the orbit.
-
-    The samples of both are taken from the dense output of one run at the
-    union of their grids (the steps do not depend on where output is
-    requested, so every sample equals that of the separate runs); the
-    margins' refinement is the second integration, as in :func:`grazing_margins`.
-    """
-    model = as_model(model)
-    for name, v in (("samples_per_period", samples_per_period),
-                    ("margin_samples_per_period", margin_samples_per_period)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-            raise CaseError(f"{name}: must be a positive integer, got {v!r}")
-    f, T, args = _orbit_args(model, orbit)
-    rtol, atol = _tolerances(model, orbit)
-    k = orbit.period_k
-    max_steps = _step_limit(max_steps)
-    tau_s, tau_m = _grid(k, samples_per_period), _grid(k, margin_samples_per_period)
-    tau = np.union1d(tau_s, tau_m)
-    fr = _flow(model, args, np.ascontiguousarray(orbit.x0, dtype=float), k, tau, rtol, atol,
-               max_steps)
-    i_s, i_m = np.searchsorted(tau, tau_s), np.searchsorted(tau, tau_m)
-    samples = _samples(model, args, f, k, tau_s, fr.y_out[i_s], fr.mode_out[i_s], fr)
-    margins = _margins(model, orbit, args, f, tau_m, fr.y_out[i_m], fr.mode_out[i_m], fr,
-                       margin_samples_per_period, 48, 3, max_steps)
-    return samples, margins
-
-
-def _margins(model, orbit, args, f, tau, y_out, mode_out, fr, samples_per_period, refine_points,
-             candidates, max_steps) -> GrazingMargins:
-    """Grazing margins from the first-pass samples ``y_out`` at ``tau`` of the flow ``fr``."""
-    rtol, atol = _tolerances(model, orbit)
-    k = orbit.period_k
-    nm = model.n_mesh
-    y0 = np.ascontiguousarray(orbit.x0, dtype=float)
-    b = np.asarray(model.arrays.b, dtype=float)
-    nan = np.full(nm, np.nan)
-    if not fr.ok:
-        return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(),
-                              stopped_at(fr.message, fr.tau_end, f, k))
-    H = _event_values(model, args, tau, y_out, mode_out)
-    dt = 1.0 / samples_per_period
-    brackets = []          # (event j, fine tau array)
-    for j in range(2 * nm):
-        if b[j // 2] == 0.0:
-            continue
-        for i in _local_minima(H[:, j], candidates):
-            c = tau[i]
-            brackets.append((j, c - dt + 2 * dt * np.arange(refine_points + 1) / refine_points))
-    loss, back = nan.copy(), nan.copy()
-    loss_tau, back_tau = nan.copy(), nan.copy()
-    if brackets:
-        fine = np.concatenate([fb for _, fb in brackets])
-        wrapped = np.mod(fine, k)
-        order = np.argsort(wrapped, kind="stable")
-        fr2 = _flow(model, args, y0, k, wrapped[order], rtol, atol, max_steps)
-        if not fr2.ok:
-            return GrazingMargins(model.mesh_names, b, nan, nan.copy(), nan.copy(), nan.copy(),
-                                  "refinement: " + stopped_at(fr2.message, fr2.tau_end, f, k))
-        Hs = np.empty((fine.size, 2 * nm))
-        Hs[order] = _event_values(model, args, wrapped[order], fr2.y_out, fr2.mode_out)
-        pos = 0
-        best = {}
-        for j, fb in brackets:
-            h = Hs[pos:pos + fb.size, j]
-            pos += fb.size
-            i = int(np.argmin(h))
-            if 0 < i < fb.size - 1:
-                tv, hv = _parabola_vertex(fb[i - 1:i + 2], h[i - 1:i + 2])
-            else:
-                tv, hv = fb[i], h[i]
-            if j not in best or hv < best[j][1]:
-                best[j] = (float(np.mod(tv, k)), float(hv))
-        for j, (tv, hv) in best.items():
-            m = j // 2
-            if j % 2 == 0:
-                loss[m], loss_tau[m] = hv, tv
-            else:
-                back[m], back_tau[m] = hv, tv
-    return GrazingMargins(model.mesh_names, b, loss, back, loss_tau, back_tau, "ok")

@@ -267,6 +267,12 @@ class ShootingSystem:
         self._key, self._value = key, val
         return val
 
+    def store(self, x, p, x_end, info) -> None:
+        """Take ``x_end = P(x; p)`` (computed elsewhere, e.g. with dense output) as the
+        cached plain evaluation at (x, p)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        self._key, self._value = (x.tobytes(), float(p)), (x_end - x, None, info)
+
     def residual(self, x, p) -> np.ndarray:
         F, _, info = self.evaluate(x, p, with_monodromy=True)
         if not info.ok:
