@@ -1,7 +1,8 @@
 """Bifurcation analysis of gear periodic orbits: branches, special points, diagrams.
 
 * :func:`continue_orbits` -- one branch of period-k orbits in mesh frequency or torque
-  (:mod:`.orbit_branch`, generic part in :mod:`.orbit_problem`);
+  (:mod:`.orbit_branch`; the problem in :mod:`.gear_problem`, its generic part in
+  :mod:`.orbit_problem`);
 * :func:`bifurcation_diagram` -- recursive branch switching at period doublings, the
   diagram as a graph (:mod:`.diagram`, start points in :mod:`.switching`);
 * :func:`fold_curve`, :func:`grazing_curve` -- two-parameter continuation in
@@ -22,9 +23,9 @@ _EXPORTS = {
     **{name: ".fold_curve" for name in ("FoldCurve", "FoldCurveOptions", "fold_curve",
                                         "grazing_curve")},
     **{name: ".orbit_branch" for name in ("SPECIAL_POINT_KINDS", "GearBranch",
-                                          "GearOrbitProblem", "GearSpecialPoint",
-                                          "OrbitContinuationOptions", "continue_orbits",
-                                          "gear_branch")},
+                                          "GearSpecialPoint", "OrbitContinuationOptions",
+                                          "continue_orbits", "gear_branch")},
+    "GearOrbitProblem": ".gear_problem",
     **{name: ".orbit_problem" for name in ("Collapse", "OrbitProblem", "SubharmonicCollapse",
                                            "with_period")},
     **{name: ".switching" for name in ("SwitchStart", "candidate_directions",

@@ -4,8 +4,9 @@ The generic engine (:mod:`gearbif.continuation`) continues zeros of
 ``F(u, p) = (phi_k(x; p) - x) / s`` with ``x = s u`` the kernel state on the
 orbit at tau = 0 (s: the static mesh deflection, so u is O(1)) and ``p`` the
 parameter divided by its value at the start (also O(1)). The Jacobian is
-``M - I`` from the monodromy (variational equations with saltation, one flow
-per point, shared by residual and Jacobian); dF/dp is a central difference.
+``M - I`` from the monodromy (variational equations with saltation); dF/dp a
+forward difference of flows. The problem, its monitor and its test functions
+are :class:`~gearbif.bifurcation.gear_problem.GearOrbitProblem`.
 
 Every point is monitored for
 
@@ -14,7 +15,7 @@ Every point is monitored for
 - its RMS of ``sun.u`` (mean removed) over the orbit;
 - the grazing margins: per mesh ``min (D - b)/b`` (contact loss starts or
   ends where it changes sign) and ``min (D + b)/b`` (back-side impacts start
-  or end) — user test functions of the engine, located by bisection.
+  or end) — user test functions of the engine, located by bracketing.
 
 A change of the orbit's contact signature is not a stop: the flow map is
 continuous across grazing, and the corrector goes straight through.
@@ -32,15 +33,13 @@ from ..continuation import ContinuationOptions, continuation
 from ..integrate.simulate import as_model
 from ..model.case import CaseError
 from ..model.limits import check_rtol
-from ..periodic import (GearFlowMap, PeriodicOrbit, gear_periodic_orbit, grazing_margins,
-                        orbit_samples, orbit_samples_and_margins)
-from .orbit_problem import OrbitProblem
+from ..periodic import PeriodicOrbit, gear_periodic_orbit
+from .gear_problem import PARAMETERS, GearOrbitProblem
 from .stops import describe_stop, physical_stop
 
 __all__ = ["OrbitContinuationOptions", "GearSpecialPoint", "GearBranch", "GearOrbitProblem",
-           "continue_orbits", "gear_branch", "SPECIAL_POINT_KINDS", "VERTICAL_TANGENT"]
-
-PARAMETERS = ("mesh_frequency", "torque")
+           "continue_orbits", "gear_branch", "SPECIAL_POINT_KINDS", "VERTICAL_TANGENT",
+           "REFERENCE_PATHS"]
 
 VERTICAL_TANGENT = 1e-6
 """|t_p| of the unit tangent below which a branch counts as vertical (see GearSpecialPoint)."""
@@ -49,6 +48,18 @@ SPECIAL_POINT_KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing", "
 """Kinds of :class:`GearSpecialPoint`: the engine's multiplier events, fold, and grazing
 (a sign change of a grazing margin). ``branch_point`` is a real multiplier through +1
 away from a fold (symmetry-breaking pitchfork or transcritical point)."""
+
+_PREVIOUS_PATH = {"predictor": "tangent", "extrapolate_derivatives": False,
+                  "locate_method": "regula_falsi", "reuse_margin_brackets": False,
+                  "monitor_with_residual": False}
+REFERENCE_PATHS = {"previous": _PREVIOUS_PATH,
+                   "former": {**_PREVIOUS_PATH, "monodromy_rtol": None,
+                              "dfdp_difference": "central"}}
+"""Options of :class:`OrbitContinuationOptions` that trace a branch the earlier ways, for
+comparisons of speed and results: ``"previous"`` (split monodromy, forward dF/df; tangent
+predictor, the last point's derivatives, regula falsi location, two integrations per
+grazing-margin evaluation and a separate integration of the monitor) and ``"former"``
+(the same with the monodromy integrated with the state and a central dF/df)."""
 
 
 @dataclass(frozen=True)
@@ -70,8 +81,21 @@ class OrbitContinuationOptions:
     (one joint pass: slower, kept selectable for comparison).
     ``dfdp_difference``: dF/df of the tangent by a ``"forward"`` difference
     (one flow: F at the point is its corrector's last residual) or a
-    ``"central"`` one (two flows; the former default); ``predictor`` that of
-    :class:`~gearbif.continuation.ContinuationOptions`.
+    ``"central"`` one (two flows; the former default). ``predictor``,
+    ``locate_method`` and ``extrapolate_derivatives`` are those of
+    :class:`~gearbif.continuation.ContinuationOptions`; the defaults (cubic
+    Hermite predictor, derivatives extrapolated to the predicted point,
+    location by inverse quadratic interpolation with Hermite guesses) need
+    fewer flows per point than the former ``"tangent"``, ``False`` and
+    ``"regula_falsi"`` and find the same special points within the location
+    tolerance. ``reuse_margin_brackets``: sample the grazing margins'
+    refinement brackets of the last orbit with the coarse samples
+    (:mod:`gearbif.periodic.grazing`: one integration per margin evaluation
+    instead of two when the minima stay near the same samples; the margins
+    are the same either way). ``monitor_with_residual``: the residual at an
+    iterate the corrector expects to converge is integrated with the monitor's
+    samples (orbit samples, margins and brackets), so that the monitor at the
+    solution integrates nothing (same samples either way).
     """
 
     ds: float = 0.01
@@ -86,8 +110,12 @@ class OrbitContinuationOptions:
     theta: float = 0.5
     jacobian_update: str = "broyden"
     monodromy_rtol: float | None = 1e-7
-    predictor: str = "tangent"
+    predictor: str = "hermite"
     dfdp_difference: str = "forward"
+    locate_method: str = "interpolation"
+    extrapolate_derivatives: bool = True
+    reuse_margin_brackets: bool = True
+    monitor_with_residual: bool = True
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -114,6 +142,9 @@ class OrbitContinuationOptions:
         if self.dfdp_difference not in ("central", "forward"):
             raise CaseError(f"options.dfdp_difference: must be 'central' or 'forward', got "
                             f"{self.dfdp_difference!r}")
+        if self.locate_method not in ("regula_falsi", "interpolation"):
+            raise CaseError(f"options.locate_method: must be 'regula_falsi' or 'interpolation', "
+                            f"got {self.locate_method!r}")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
         if self.jacobian_update not in ("newton", "chord", "broyden"):
@@ -126,7 +157,8 @@ class OrbitContinuationOptions:
                                    newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
                                    theta=self.theta, jacobian_update=self.jacobian_update,
                                    target_newton_iterations=self.target_iterations(),
-                                   predictor=self.predictor)
+                                   predictor=self.predictor, locate_method=self.locate_method,
+                                   extrapolate_derivatives=self.extrapolate_derivatives)
 
     def target_iterations(self) -> int:
         """Corrector iterations the step adaptation aims at: 4 Newton steps, or 6 iterations
@@ -286,86 +318,6 @@ class GearBranch:
             "special_points": [sp.to_dict() for sp in self.special_points],
             "counters": self.counters,
         }
-
-
-class GearOrbitProblem(OrbitProblem):
-    """The scaled continuation problem of period-k gear orbits (see module docstring).
-
-    The generic part (scaled residual, monodromy Jacobian, multipliers, the
-    collapse watch of period-doubled branches) is
-    :class:`~gearbif.bifurcation.orbit_problem.OrbitProblem`; this class adds
-    the gear flow map, the RMS of ``sun.u`` and the grazing margins.
-    """
-
-    def __init__(self, model, period_k: int, parameter: str, fixed_value: float, p_ref: float,
-                 options: OrbitContinuationOptions):
-        if parameter not in PARAMETERS:
-            raise CaseError(f"parameter: must be one of {PARAMETERS}, got {parameter!r}")
-        other = "torque" if parameter == "mesh_frequency" else "mesh_frequency"
-        self.model = model
-        self.parameter = parameter
-        self.fixed = {other: float(fixed_value)}
-        self.options = options
-        flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol,
-                              monodromy_rtol=options.monodromy_rtol)
-        super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
-                         residual_with_monodromy=options.jacobian_update == "newton",
-                         dfdp_difference=options.dfdp_difference)
-        b = np.asarray(model.arrays.b)
-        self.backlash_meshes = [m for m in range(model.n_mesh) if b[m] > 0]
-        names = model.mesh_names
-        grazing = tuple([f"grazing:contact_loss:{names[m]}" for m in self.backlash_meshes]
-                        + [f"grazing:back_contact:{names[m]}" for m in self.backlash_meshes])
-        self.test_names = grazing if options.grazing else ()
-        self.grazing_names = grazing
-
-    def spawn_problem(self, period_k: int) -> "GearOrbitProblem":
-        """The same gear problem for period-``period_k`` orbits (same scaling and options)."""
-        return GearOrbitProblem(self.model, period_k, self.parameter,
-                                next(iter(self.fixed.values())), self.p_ref, self.options)
-
-    # physical <-> scaled
-    def frequency_and_torque(self, p_scaled: float) -> tuple[float, float]:
-        p = self.physical(p_scaled)
-        if self.parameter == "mesh_frequency":
-            return p, self.fixed["torque"]
-        return self.fixed["mesh_frequency"], p
-
-    def extra_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
-        if self.options.grazing and self.backlash_meshes:
-            samples, gm = orbit_samples_and_margins(self.model, orbit,
-                                                    self.options.samples_per_period)
-            out["rms"] = samples.rms("sun.u")
-            out["margins"] = gm.test_functions()
-        else:
-            out["rms"] = orbit_samples(self.model, orbit, self.options.samples_per_period).rms(
-                "sun.u")
-
-    def extra_probe_monitor(self, u, p, orbit: PeriodicOrbit, out: dict) -> None:
-        if self.options.grazing and self.backlash_meshes:
-            out["margins"] = grazing_margins(self.model, orbit).test_functions()
-
-    def test_functions(self, u, p, info) -> np.ndarray:
-        return np.asarray(info["margins"], dtype=float)
-
-    def describe(self, u, p) -> str:
-        """What the orbit was doing (for stop reasons)."""
-        try:
-            info = self.monitor(u, p)
-        except Exception as exc:  # the orbit itself may be the problem
-            return f"the orbit could not be evaluated ({exc})"
-        parts = []
-        mu = np.asarray(info["multipliers"])
-        near_one = np.min(np.abs(mu - 1.0))
-        if near_one < 1e-2:
-            parts.append(f"a Floquet multiplier is near +1 (|mu - 1| = {near_one:.2e}, "
-                         f"a fold or branch point)")
-        if "margins" in info and len(info["margins"]):
-            mg = np.asarray(info["margins"])
-            j = int(np.argmin(np.abs(mg)))
-            if abs(mg[j]) < 1e-2:
-                parts.append(f"near grazing ({self.grazing_names[j]}, margin {mg[j]:.2e} b)")
-        return "; ".join(parts) if parts else "regular orbit"
 
 
 def _special_point(problem: GearOrbitProblem, sp, branch=None) -> GearSpecialPoint:

@@ -54,6 +54,8 @@ from ..periodic import (FlowCounters, FlowMap, PeriodicOrbit, ShootingSystem, fl
 __all__ = ["OrbitProblem", "SubharmonicCollapse", "Collapse", "with_period"]
 
 MONITOR_CACHE_SIZE = 64
+RECENT_MONODROMIES = 8
+"""Monodromies kept by :meth:`OrbitProblem.orbit` (the probes of one location and their ends)."""
 
 
 class SubharmonicCollapse(Exception):
@@ -137,6 +139,7 @@ class OrbitProblem:
         self.residual_with_monodromy = bool(residual_with_monodromy)
         self.name = name or f"period-{self.period_k} orbits"
         self._monitor_cache: OrderedDict = OrderedDict()
+        self._recent: OrderedDict = OrderedDict()      # (x, p) -> (F, M, info), monodromies
         self.monitor_evaluations = 0
         self.monitor_seconds = 0.0
         # collapse watch (period-doubled branches)
@@ -226,9 +229,18 @@ class OrbitProblem:
         """
         x = self.state(u)
         pp = self.physical(lam)
-        F, M, info = self.system.evaluate(x, pp, with_monodromy=with_multipliers)
+        key = (x.tobytes(), pp)
+        if with_multipliers and key in self._recent:
+            F, M, info = self._recent[key]          # e.g. a location probe's, at the located point
+        else:
+            F, M, info = self.system.evaluate(x, pp, with_monodromy=with_multipliers)
         if not info.ok:
             raise FloatingPointError(f"flow map failed: {info.message}")
+        if M is not None:
+            self._recent[key] = (F, M, info)
+            self._recent.move_to_end(key)
+            while len(self._recent) > RECENT_MONODROMIES:
+                self._recent.popitem(last=False)
         if M is None:
             n = x.size
             M = np.full((n, n), np.nan)
@@ -258,6 +270,10 @@ class OrbitProblem:
         """Subclass hook: what the test functions read, for :meth:`probe_monitor`."""
 
     test_names: tuple = ()
+
+    final_residual = None
+    """Subclass hook: the residual computing what the monitor needs in the same flow
+    (:class:`~gearbif.continuation.ContinuationProblem`); None: the plain residual."""
 
     def test_functions(self, u, lam, info) -> np.ndarray:
         """User event functions (none in the base class)."""
@@ -343,7 +359,7 @@ class OrbitProblem:
         return ContinuationProblem(
             residual=self.residual, jacobian=self.jacobian, dfdp=self.dfdp, monitor=self.monitor,
             test_functions=self.test_functions if names else None, test_names=names,
-            probe_monitor=self.probe_monitor,
+            probe_monitor=self.probe_monitor, final_residual=self.final_residual,
             describe=self.describe, p_min=lo, p_max=hi, name=self.name)
 
     def finalize(self, branch: Branch) -> Branch:
