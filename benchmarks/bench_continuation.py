@@ -11,17 +11,27 @@ margins) and its seconds; and per point the flows, monodromies and right-hand
 side evaluations. The plain-period and monodromy costs are also timed once
 at the start orbit, to split the flow seconds between the two.
 
-Each branch is traced twice in the same run: on the former path (the
-monodromy integrated together with the state at ``rtol``,
-``monodromy_rtol=None``, and dF/df by a central difference,
-``dfdp_difference="central"``) and on the default path (monodromy pass at
-``OrbitContinuationOptions().monodromy_rtol``, forward difference). Printed: the speed-up, and
-the largest relative difference of the special points' locations (folds,
-grazings, ...: matched by kind, mesh and order) between the two.
+Each branch is traced three times in the same run:
+
+* the **former** path: the monodromy integrated together with the state at
+  ``rtol`` (``monodromy_rtol=None``), dF/df by a central difference, tangent
+  predictor, derivatives of the last point, regula falsi location, two
+  integrations per grazing-margin evaluation;
+* the **previous** default: the former with the split monodromy
+  (``OrbitContinuationOptions().monodromy_rtol``) and the forward difference;
+* the **default** path: the previous one with the cubic Hermite predictor, the
+  derivatives extrapolated to the predicted point, location by inverse
+  quadratic interpolation with Hermite guesses, the margins' brackets of the
+  last orbit sampled with the coarse samples, and the monitor's samples
+  integrated with the corrector's last residual.
+
+Printed: the speed-ups against both, and the largest relative difference of
+the special points' locations (folds, grazings, ...: matched by kind, mesh and
+order) against each.
 
 Usage::
 
-    python benchmarks/bench_continuation.py [--quick] [--case NAME ...]
+    python benchmarks/bench_continuation.py [--quick] [--repeat N] [--case NAME ...]
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ import time
 import numpy as np
 
 from gearbif.bifurcation import OrbitContinuationOptions, continue_orbits
+from gearbif.bifurcation.orbit_branch import REFERENCE_PATHS
 from gearbif.model.casefile import load_case
 from gearbif.model.gear_model import build_model
 from gearbif.periodic import GearFlowMap
@@ -52,31 +63,53 @@ def best_time(fn, repeat: int = 3) -> float:
     return best
 
 
-FORMER = {"monodromy_rtol": None, "dfdp_difference": "central"}
+# OrbitContinuationOptions() is the default path
+PATHS = (("former", REFERENCE_PATHS["former"]), ("previous", REFERENCE_PATHS["previous"]),
+         ("default", {}))
 
 
-def bench(name: str, quick: bool, path: dict) -> dict:
+def trace(model, name: str, quick: bool, path: dict):
+    """(branch, process CPU seconds) of one run of the case's branch on ``path``."""
     f_from, f_to, steps, quick_steps = RUNS[name]
-    model = build_model(load_case(name))
     opts = OrbitContinuationOptions(max_steps=quick_steps if quick else steps, **path)
-    monodromy_rtol = opts.monodromy_rtol
-    continue_orbits(model, f_from, f_to,
-                    options=OrbitContinuationOptions(max_steps=2, **path))  # warm-up
     cpu = time.process_time()
     br = continue_orbits(model, f_from, f_to, options=opts)
-    cpu = time.process_time() - cpu
-    c = br.counters
-    fm = GearFlowMap(model, 1, rtol=opts.rtol, monodromy_rtol=monodromy_rtol)
-    x, f = br.states[0], br.mesh_frequency_hz[0]
-    t_plain = best_time(lambda: fm(x, f, False))
-    t_mono = best_time(lambda: (fm(x, f, False), fm(x, f, True)))   # the split path reuses
-    n_mono = c["monodromy_evaluations"]
-    n_plain = c["flow_evaluations"] - n_mono
-    return {"case": name, "n": 2 * model.n, "range": (f_from, f_to), "points": len(br),
+    return br, time.process_time() - cpu
+
+
+def bench(name: str, quick: bool, repeat: int) -> dict:
+    """Every path of PATHS traced ``repeat`` times, in turns (the best CPU time of each)."""
+    f_from, f_to = RUNS[name][:2]
+    model = build_model(load_case(name))
+    runs = {}
+    for label, path in PATHS:      # warm-up: loads the compiled kernels of every path
+        continue_orbits(model, f_from, f_to, options=OrbitContinuationOptions(max_steps=2, **path))
+        runs[label] = {"cpu": np.inf}
+    for _ in range(repeat):
+        for label, path in PATHS:
+            br, cpu = trace(model, name, quick, path)
+            if cpu < runs[label]["cpu"]:
+                runs[label].update(cpu=cpu, branch=br)
+    out = {}
+    for label, path in PATHS:
+        br, cpu = runs[label]["branch"], runs[label]["cpu"]
+        opts = OrbitContinuationOptions(**path)
+        c = br.counters
+        fm = GearFlowMap(model, 1, rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol)
+        x, f = br.states[0], br.mesh_frequency_hz[0]
+        t_plain = best_time(lambda: fm(x, f, False))
+        t_mono = best_time(lambda: (fm(x, f, False), fm(x, f, True)))   # the split path reuses
+        n_mono = c["monodromy_evaluations"]
+        out[label] = {
+            "case": name, "n": 2 * model.n, "range": (f_from, f_to), "points": len(br),
             "status": br.status, "specials": br.special_points, "c": c, "cpu": cpu,
-            "t_plain": t_plain, "t_mono": t_mono - t_plain, "n_plain": n_plain,
-            "n_mono": n_mono, "path": f"{'former' if path else 'default'} path (monodromy_rtol "
-            f"{monodromy_rtol}, dF/df {opts.dfdp_difference})"}
+            "t_plain": t_plain, "t_mono": t_mono - t_plain,
+            "n_plain": c["flow_evaluations"] - n_mono, "n_mono": n_mono, "path": f"{label} path (monodromy_rtol {opts.monodromy_rtol}, dF/df "
+            f"{opts.dfdp_difference}, predictor {opts.predictor}, extrapolated derivatives "
+            f"{opts.extrapolate_derivatives}, location {opts.locate_method}, margin brackets "
+            f"reused {opts.reuse_margin_brackets}, monitor with the residual "
+            f"{opts.monitor_with_residual})"}
+    return out
 
 
 def location_difference(a, b) -> tuple[float, int, int]:
@@ -113,32 +146,42 @@ def report(r: dict) -> None:
           f"beyond the residual's, "
           f"~{est_mono:.2f} s)")
     print(f"  monitor {mon:.2f} s ({mon / wall:.0%}): {c.get('monitor_evaluations', 0)} "
-          f"evaluations (orbit samples for the RMS, grazing margins, eigenvalues); "
+          f"evaluations (orbit samples for the RMS, grazing margins, eigenvalues), "
+          f"{c.get('margin_evaluations', 0)} grazing margins of which "
+          f"{c.get('margin_second_passes', 0)} with a second integration; "
           f"rest {max(wall - flow - mon, 0.0):.2f} s (event location bookkeeping, linear algebra)")
-    print(f"  per point: {c['rhs_evaluations'] / m:.0f} rhs evaluations, "
-          f"{c['jacobian_products'] / m:.0f} Jacobian products, {c['steps'] / m:.0f} RK steps, "
-          f"{c['events'] / m:.1f} located events")
+    print(f"  per point: {(c['rhs_evaluations'] + c['monitor_rhs_evaluations']) / m:.0f} rhs "
+          f"evaluations ({c['rhs_evaluations'] / m:.0f} in the flow map, "
+          f"{c['monitor_rhs_evaluations'] / m:.0f} in {c['monitor_integrations'] / m:.1f} "
+          f"monitor integrations), {c['jacobian_products'] / m:.0f} Jacobian products, "
+          f"{(c['steps'] + c['monitor_steps']) / m:.0f} RK steps, {c['events'] / m:.1f} located "
+          f"events")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short branches")
     ap.add_argument("--case", nargs="*", default=list(RUNS), choices=list(RUNS))
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="trace every branch this many times, the paths in turns, and report "
+                         "the best CPU time of each (steadier on a shared machine)")
     args = ap.parse_args(argv)
     for name in args.case:
-        joint = bench(name, args.quick, FORMER)
-        report(joint)
-        split = bench(name, args.quick, {})
-        report(split)
-        worst, matched, unmatched = location_difference(joint["specials"], split["specials"])
-        pj = joint["points"] / joint["cpu"]
-        ps = split["points"] / split["cpu"]
-        print(f"  => default / former: {ps / pj:.2f}x points per CPU second ({pj:.2f} -> {ps:.2f}; "
-              f"wall {joint['points'] / joint['c']['seconds']:.2f} -> "
-              f"{split['points'] / split['c']['seconds']:.2f} points/s); special "
-              f"points: {matched} matched, {unmatched} unmatched, largest relative location "
-              f"difference {worst:.1e}; monodromy fallbacks "
-              f"{split['c'].get('monodromy_fallbacks', 0)}\n")
+        runs = bench(name, args.quick, args.repeat)
+        for label, _ in PATHS:
+            report(runs[label])
+        new = runs["default"]
+        rate = new["points"] / new["cpu"]
+        for label in ("former", "previous"):
+            old = runs[label]
+            worst, matched, unmatched = location_difference(old["specials"], new["specials"])
+            r = old["points"] / old["cpu"]
+            print(f"  => default / {label}: {rate / r:.2f}x points per CPU second ({r:.2f} -> "
+                  f"{rate:.2f}; wall {old['points'] / old['c']['seconds']:.2f} -> "
+                  f"{new['points'] / new['c']['seconds']:.2f} points/s); special points: "
+                  f"{matched} matched, {unmatched} unmatched, largest relative location "
+                  f"difference {worst:.1e}")
+        print(f"  monodromy fallbacks (default path) {new['c'].get('monodromy_fallbacks', 0)}\n")
     return 0
 
 
