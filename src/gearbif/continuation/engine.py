@@ -16,9 +16,12 @@ see :mod:`gearbif.continuation.options`):
 
    which keeps the orientation (:math:`\\langle t, t_{prev}\\rangle_\\theta > 0`).
 2. **Predictor.** :math:`x^{(0)} = x_k + ds\\, d` with d the tangent or the
-   normalized secant :math:`x_k - x_{k-1}`.
+   normalized secant :math:`x_k - x_{k-1}`, or the cubic Hermite extrapolation
+   through the last two points and their tangents (``predictor``).
 3. **Corrector.** :func:`~gearbif.continuation.newton.newton_bordered` on
-   F = 0, :math:`\\langle d, x - x_k\\rangle_\\theta = ds`.
+   F = 0, :math:`\\langle d, x - x_k\\rangle_\\theta = ds`, reusing (F_u, F_p) of
+   :math:`x_k` (``jacobian_update``), or extrapolated from :math:`x_{k-1}, x_k` to the
+   predicted point (``extrapolate_derivatives``).
 4. **Acceptance / adaptation.** Failure or a tangent turn larger than
    ``max_tangent_angle`` multiplies ds by ``shrink_factor`` and retries; failing
    at ``ds_min`` stops with ``"corrector_failed"``. Otherwise ds grows or
@@ -28,7 +31,9 @@ see :mod:`gearbif.continuation.options`):
    chord), and the run stops with ``"bound"``.
 6. **Events** between x_k and x_{k+1}: fold (sign of :math:`t_p`), multiplier
    counts, user test functions; each is located by
-   :func:`~gearbif.continuation.events.bracket_search`.
+   :func:`~gearbif.continuation.events.bracket_search` (``locate_method``), the
+   probes starting on the chord or on the step's cubic Hermite curve
+   (:class:`~gearbif.continuation.hermite.StepCurve`).
 
 The driver never raises once the input is validated: every failure (user
 callback exceptions included) ends the run with a ``status`` and ``stop_reason``.
