@@ -78,7 +78,7 @@ def test_rotational_branch_has_the_joint_paths_folds_and_grazings(rot_model, rot
     previous = continue_orbits(rot_model, 1500.0, 1950.0,
                                options=OrbitContinuationOptions(**REFERENCE_PATHS["previous"]))
     _compare(rot_branch, previous)
-    # fewer right-hand sides per point (measured 4390 against 6812 and 7878)
+    # fewer right-hand sides per point (measured 4382 against 7444 and 8510)
     per_point = {name: _work(br) / len(br) for name, br in
                  (("default", rot_branch), ("previous", previous), ("former", joint))}
     assert per_point["default"] < 0.8 * per_point["previous"] < 0.8 * per_point["former"]
