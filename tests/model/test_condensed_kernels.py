@@ -22,6 +22,8 @@ from gearbif.model import reference as R
 from gearbif.model.casefile import load_case, validate_case
 from gearbif.model.gear_model import build_model
 
+from kernel_calls import kernel_mode, kernel_rhs  # noqa: E402
+
 RHS_RTOL = 1e-10        # the reference solves for z_f with its own (dense) Jacobian
 FD_RTOL = 1e-6
 MARGIN = 0.05           # every event function at least this fraction of the backlash from 0
@@ -54,18 +56,6 @@ def model_of(name):
         case, cut = CASES[name]
         MODELS[name] = build_model(replace(case, condense_above_hz=cut))
     return MODELS[name]
-
-
-def kernel_mode(args, tau, y, nm):
-    mode = np.empty(nm, dtype=np.int64)
-    gk.gear_mode_from_state(float(tau), np.ascontiguousarray(y), args, mode)
-    return mode
-
-
-def kernel_rhs(args, tau, y, mode):
-    out = np.empty_like(y)
-    gk.gear_rhs(float(tau), np.ascontiguousarray(y), mode, args, out)
-    return out
 
 
 def kernel_events(args, tau, y, mode, nev):

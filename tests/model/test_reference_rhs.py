@@ -25,6 +25,8 @@ from gearbif.model.case import Body, Case, CaseWarning, Damping, Mesh
 from gearbif.model.casefile import load_case, validate_case
 from gearbif.model.gear_model import build_model
 
+from kernel_calls import kernel_mode, kernel_rhs, kernel_jac  # noqa: E402
+
 RHS_RTOL = 1e-12
 JAC_RTOL = 1e-12
 FD_RTOL = 1e-6
@@ -156,24 +158,6 @@ def state_for(model, pattern, f, tau, seed):
     z = np.mean(vertices, axis=0)
     zdot = rng.normal(0.0, 2 * np.pi * scale, n)
     return np.concatenate([z, zdot])
-
-
-def kernel_mode(args, tau, y, nm):
-    mode = np.empty(nm, dtype=np.int64)
-    gk.gear_mode_from_state(float(tau), np.ascontiguousarray(y), args, mode)
-    return mode
-
-
-def kernel_rhs(args, tau, y, mode):
-    out = np.empty_like(y)
-    gk.gear_rhs(float(tau), np.ascontiguousarray(y), mode, args, out)
-    return out
-
-
-def kernel_jac(args, tau, y, mode):
-    out = np.empty((y.size, y.size))
-    gk.gear_jacobian(float(tau), np.ascontiguousarray(y), mode, args, out)
-    return out
 
 
 def reference_kernel_form(model, f, T, tau, y, contact=None):
