@@ -10,10 +10,12 @@ The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDyna
 1. **Transient** of ``transient_periods`` forcing periods from the start state.
 2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
    samples and the first increments of :math:`\\lambda_1`.
-3. **Periodic by proof.** Period 1 and the periods k <= k_max whose return distance
-   :math:`\\mathrm{median}_i\\|x_{i+k} - x_i\\|` is below ``candidate_distance``
-   of the state scale (smallest first, multiples of a candidate skipped) are
-   tried by Newton shooting from the current state (period 1 always, first).
+3. **Periodic by proof.** The periods k <= k_max after which (and after every
+   multiple of which) the probe's samples return near themselves, the return
+   distance :math:`\\mathrm{median}_i\\|x_{i+k} - x_i\\|` below ``candidate_distance``
+   of their spread (smallest first, multiples of a candidate skipped), then
+   period 1 (always; first when it is such a period) are
+   tried by Newton shooting from the current state.
    A converged orbit with
    every Floquet multiplier inside the unit circle is accepted once the
    trajectory is seen to approach it (its distance halves over
@@ -29,7 +31,11 @@ The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDyna
    ``max_periods`` periods after the transient is spent. The exponent is the
    mean of the per-period increments since the last push-off (after
    ``align_periods`` of frame alignment), its error the batch-means standard
-   error. A period found in the samples is tried by shooting again.
+   error. A period found in the samples is tried by shooting again, and so,
+   once :math:`\\lambda_1` is negative while the samples do not repeat yet (a
+   slow approach), are the periods they return after (as in step 3). The 0-1
+   test, which qualifies a decision but never makes or delays one, is computed
+   once, for the section the decision is made with.
 5. **Record** of ``record_periods`` periods (``samples_per_period`` each, on the
    orbit for a periodic verdict) for the spectrum, the bearing imbalance and
    the figures.
@@ -124,7 +130,8 @@ def _lyapunov(growth: np.ndarray, T: float, opts: VerdictOptions) -> LyapunovEvi
 
 
 def _section(x: np.ndarray, previous: SectionEvidence | None,
-             th: VerdictThresholds) -> SectionEvidence:
+             th: VerdictThresholds, zero_one: bool = True) -> SectionEvidence:
+    """Statistics of the samples ``x``; the 0-1 test only with ``zero_one`` (see _Run.evidence)."""
     n = x.shape[0]
     drift = transient_drift(x) if n >= 4 else 0.0
     per = stroboscopic_period(x, k_max=th.k_max)
@@ -139,34 +146,65 @@ def _section(x: np.ndarray, previous: SectionEvidence | None,
         curve = is_closed_curve(x)
         dim, dist = float(curve.dimension), float(curve.distinct_fraction)
         geometry = "curve" if curve.is_curve else "cloud"
-    if n >= 100:
-        k01 = float(zero_one_test_multi(principal_observables(x)).K)
+    if n >= 100 and zero_one:
+        k01 = _zero_one_k(x)
     stable = (previous is not None and previous.geometry == geometry and dim is not None
               and previous.dimension is not None and abs(previous.dimension - dim) <= 0.15
               and abs(previous.distinct_fraction - dist) <= 0.1)
     return SectionEvidence(n, geometry, None, dim, dist, drift, k01, None, stable)
 
 
-def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> list[int]:
-    r"""Period 1, then the periods k whose return distance is small against the samples' spread.
+def _zero_one_k(x: np.ndarray) -> float:
+    return float(zero_one_test_multi(principal_observables(x)).K)
 
-    The return distance :math:`\mathrm{median}_i\|x_{i+k} - x_i\|` of samples
+
+def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> list[int]:
+    r"""The periods to try by shooting: those the samples return after, then period 1.
+
+    The return distance :math:`d_k = \mathrm{median}_i\|x_{i+k} - x_i\|` of samples
     near a period-k orbit is a small fraction of their spread (a converging or
-    departing trajectory) or zero (on the orbit); for chaotic samples it is
-    about :math:`\sqrt 2` times the spread. Multiples of a candidate are skipped.
+    departing trajectory) or zero (on the orbit), and so is :math:`d_{mk}` at
+    every multiple; for chaotic samples :math:`d_k` is about :math:`\sqrt 2` times
+    the spread, and an accidental near-return at one lag is not repeated at its
+    multiples. A period k <= ``k_max`` is a candidate when :math:`d_{mk}` is at
+    most ``candidate_distance`` times the spread at k and at every multiple up
+    to :math:`\min((n - 1)/2, 2 k_{max})`; smallest first, multiples of a
+    candidate skipped. Period 1 is always tried (the most common attractor,
+    cheap to try): first when it is a candidate itself (then it is the only
+    one: every period is its multiple), else after the others, which the
+    samples single out (a trajectory alternating between two points is far
+    from any period-1 orbit).
     """
     n = states.shape[0]
     spread = float(np.sqrt(np.mean(np.sum((states - states.mean(axis=0)) ** 2, axis=1))))
-    floor = 1e-9 * dyn.scale(states[-1])
-    dist = {}
-    for k in range(1, min(opts.thresholds.k_max, (n - 1) // 2) + 1):
-        dist[k] = float(np.median(np.linalg.norm(states[k:] - states[:-k], axis=1)))
-    out: list[int] = [1]        # period 1 always: the most common attractor, cheap to try
-    for k in sorted((k for k, d in dist.items() if d <= opts.candidate_distance * spread + floor),
-                    key=lambda k: (dist[k], k)):
-        if not any(k % c == 0 for c in out):
-            out.append(k)
-    return out[:opts.max_candidates]
+    limit = opts.candidate_distance * spread + 1e-9 * dyn.scale(states[-1])
+    span = min((n - 1) // 2, 2 * opts.thresholds.k_max)
+
+    def returns(k: int) -> bool:
+        return float(np.median(np.linalg.norm(states[k:] - states[:-k], axis=1))) <= limit
+
+    found: list[int] = []
+    for k in range(1, min(opts.thresholds.k_max, span) + 1):
+        if not any(k % c == 0 for c in found) and all(returns(m) for m in range(k, span + 1, k)):
+            found.append(k)
+    if 1 not in found:
+        found = found[:max(opts.max_candidates - 1, 0)] + [1]
+    return found[:opts.max_candidates]
+
+
+def _block_candidates(run: "_Run", sec: SectionEvidence) -> list[int]:
+    """The periods to shoot for after a block: the section's period, or, once lambda_1 is
+    negative (the trajectory converges) while the samples do not repeat yet, the periods
+    they return after (:func:`_candidates`); none while lambda_1 is positive or unknown."""
+    category = lyapunov_category(run.lyap, run.th)
+    if category == "positive":
+        return []
+    if sec.geometry == "points":
+        return [sec.period]
+    if category != "negative":
+        return []
+    latest = np.concatenate(run.states)[-run.opts.section_samples:]
+    return _candidates(latest, run.dyn, run.opts)
 
 
 def _minimal_period(points: np.ndarray, dyn: ForcedDynamics) -> int:
@@ -211,6 +249,7 @@ class _Run:
         self.lyap: LyapunovEvidence | None = None
         self.failure: str | None = None
         self.orbit_x0: np.ndarray | None = None
+        self._section_x: np.ndarray | None = None
 
     def advance(self, periods: int, tangent: bool) -> bool:
         blk = self.dyn.advance(periods, tangent)
@@ -231,10 +270,36 @@ class _Run:
         self.growth, self.states = self.growth[-1:], self.states[-1:]
 
     def evidence(self) -> None:
+        """lambda_1 and the section statistics of the evidence so far, except the 0-1 test.
+
+        The 0-1 test K enters no rule that decides or waits: only the
+        contradictions and the confidence of a decision reached
+        (``verdict_rules._with_contradictions``). It is the costliest statistic
+        of a block, so it is computed once, on the same samples, for the
+        section a decision is made with (:meth:`complete_section`).
+        """
         g = np.concatenate(self.growth) if self.growth else np.empty(0)
         self.lyap = _lyapunov(g, self.dyn.forcing_period, self.opts)
         s = np.concatenate(self.states)[-self.opts.section_samples:]
-        self.section = _section(self.dyn.section(s), self.section, self.th)
+        self._section_x = self.dyn.section(s)
+        self.section = _section(self._section_x, self.section, self.th, zero_one=False)
+
+    def complete_section(self) -> bool:
+        """Add the 0-1 test to the latest section where it applies; True if it was added."""
+        sec = self.section
+        if sec is None or sec.geometry == "points" or sec.zero_one_k is not None \
+                or sec.n_samples < 100:
+            return False
+        self.section = replace(sec, zero_one_k=_zero_one_k(self._section_x))
+        return True
+
+    def decide(self, orbit: OrbitEvidence | None, final: bool) -> Decision:
+        """The rules on the evidence so far, the section completed when they decide."""
+        args = dict(final=final, unstable_orbits=tuple(self.unstable))
+        decision = decide(orbit, self.lyap, self.section, self.th, **args)
+        if not decision.pending and self.complete_section():
+            decision = decide(orbit, self.lyap, self.section, self.th, **args)
+        return decision
 
     def shoot(self, candidates) -> bool:
         """Try the candidate periods; True when one proves a periodic attractor."""
@@ -257,6 +322,7 @@ class _Run:
                 if not orbit.converged:
                     continue
                 points = dyn.orbit_points(orbit)
+                k = d    # the approach is checked over whole periods of this orbit
             d0 = dyn.distance_to(points)
             if orbit.stable:
                 mu = float(np.max(np.abs(orbit.multipliers)))
@@ -336,31 +402,26 @@ def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=Non
         probe = np.concatenate(run.states)
         if run.shoot(_candidates(probe, dyn, opts)):
             run.evidence()
-            return decide(run.orbit, run.lyap, run.section, th, final=True,
-                          unstable_orbits=tuple(run.unstable)), run
+            return run.decide(run.orbit, final=True), run
     decision = None
     while True:
         final = run.used >= opts.max_periods
         if run.states and sum(s.shape[0] for s in run.states) >= opts.block_periods // 2:
             run.evidence()
             sec = run.section
-            if (opts.shooting and not final and sec.geometry == "points"
-                    and lyapunov_category(run.lyap, th) != "positive"):
-                if run.shoot([sec.period]):
-                    run.evidence()
-                    return decide(run.orbit, run.lyap, run.section, th, final=True,
-                                  unstable_orbits=tuple(run.unstable)), run
-            decision = decide(run.orbit if run.orbit and run.orbit.proves_periodic(th) else None,
-                              run.lyap, run.section, th, final=final,
-                              unstable_orbits=tuple(run.unstable))
+            if opts.shooting and not final and run.shoot(_block_candidates(run, sec)):
+                run.evidence()
+                return run.decide(run.orbit, final=True), run
+            decision = run.decide(run.orbit if run.orbit and run.orbit.proves_periodic(th)
+                                  else None, final=final)
             if not decision.pending:
                 return decision, run
             if sec.drift > th.drift_max:
                 run.forget_transient()
         if final:
             if decision is None:
-                decision = decide(None, run.lyap, run.section, th, final=True,
-                                  unstable_orbits=tuple(run.unstable))
+                decision = run.decide(None, final=True)
+            run.complete_section()   # (a pending decision of an earlier block: K not used)
             return decision, run
         say(run.used, opts.max_periods, "evidence")
         step = min(opts.block_periods, opts.max_periods - run.used)
