@@ -19,6 +19,11 @@ starts warm, and later pools of the same session reuse the server. With
 workers exit when the main process dies (:mod:`gearbif.sweeps.worker_guard`;
 the server preloads :mod:`gearbif.sweeps._forkserver_guard` first).
 
+A :class:`WorkerPool` is such a pool kept for more than sweeps: a
+:class:`SweepRun` submits the branches of its sweeps to it and collects their
+points while the caller gives the same workers other tasks (``gearbif run``
+computes its map there while the sweep runs, then the continuation).
+
 As with any spawn/forkserver pool, a script that calls :func:`parallel_sweeps`
 must guard its entry point with ``if __name__ == "__main__":`` (the workers
 import the main module).
@@ -34,6 +39,7 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
 from ..model.case import CaseError
 from .sweep import SweepSpec, assemble, open_checkpoint, progress_bar, run_branch, run_sweep
+from .verdicts import RepresentativeResponses
 from .worker_guard import guarded_initializer
 from .workers import check_workers, process_count
 
@@ -73,12 +79,15 @@ def _init_worker(q, warm: bool) -> None:
         warm_up()
 
 
-def _run_task(task: int, spec: SweepSpec, direction: str, done: list[dict]) -> int:
+def _run_task(task: int, spec: SweepSpec, direction: str, done: list[dict],
+              keep: bool = False) -> tuple:
+    """One branch in a worker: (number of records, its RepresentativeResponses or None)."""
     def on_point(rec):
         _QUEUE.put((task, rec))
 
-    records = run_branch(spec, direction, done, on_point)
-    return len(records)
+    kept = RepresentativeResponses() if keep else None
+    records = run_branch(spec, direction, done, on_point, keep=kept)
+    return len(records), kept
 
 
 def _terminate(pool) -> None:
@@ -92,8 +101,138 @@ def _terminate(pool) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+class WorkerPool:
+    """Worker processes that run sweep branches (streaming their points back) and any other task.
+
+    ``executor`` is a ``ProcessPoolExecutor`` of ``workers`` processes started as
+    described in the module docstring (forkserver with warm kernels, workers
+    that die with this process); besides the branches of a :class:`SweepRun`
+    it accepts any picklable task, e.g. map points (``compute_map(...,
+    scheduler=pool.executor)``) or a continuation, so that one set of warm
+    workers serves a whole job. One :class:`SweepRun` at a time per pool.
+    """
+
+    def __init__(self, workers: int, mp_context: str | None = None):
+        ctx = _context(mp_context)
+        self.queue = ctx.Queue()
+        warm = ctx.get_start_method() != "forkserver"
+        self.workers = int(workers)
+        self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                            initializer=guarded_initializer,
+                                            initargs=(os.getpid(), _init_worker,
+                                                      (self.queue, warm)))
+        self.sweeping = False
+
+    def close(self) -> None:
+        """Wait for the submitted tasks, then stop the workers."""
+        self.executor.shutdown(wait=True)
+
+    def terminate(self) -> None:
+        """Stop the workers now (on error or interrupt)."""
+        _terminate(self.executor)
+
+
+class SweepRun:
+    """The branches of several sweeps on a :class:`WorkerPool`: :meth:`start`, then :meth:`collect`.
+
+    Creating it opens the checkpoints (the finished points are resumed, never
+    recomputed); :meth:`start` submits every unfinished branch to the pool;
+    :meth:`collect` receives the points as the workers finish them (the parent
+    alone writes the checkpoints and the progress bar), waits for the branches
+    and assembles the results, bit-identical to :func:`run_sweep`. Between the
+    two the caller may submit other tasks to the same pool. With ``keep`` (a
+    :class:`~gearbif.sweeps.verdicts.RepresentativeResponses`) every branch keeps
+    the recorded responses of its representative verdict points, merged into
+    ``keep`` by :meth:`collect`.
+    """
+
+    def __init__(self, specs: list[SweepSpec], progress: bool = True, keep=None):
+        self.specs = list(specs)
+        self.progress = progress
+        self.keep = keep
+        self.wall = time.perf_counter()
+        self.tasks = [(i, d) for i, s in enumerate(self.specs) for d in s.directions]
+        self.ckpts, done = [], []
+        try:
+            for s in self.specs:
+                c, d = open_checkpoint(s)
+                self.ckpts.append(c)
+                done.append(d)
+        except BaseException:
+            self.close()
+            raise
+        self.records = {t: list(done[i][d]) for t, (i, d) in enumerate(self.tasks)}
+        self.resumed = [sum(len(v) for v in d.values()) for d in done]
+        self.remaining = {t: len(self.specs[i].values) - len(self.records[t])
+                          for t, (i, _) in enumerate(self.tasks)}
+        self.pending = {t for t, n in self.remaining.items() if n > 0}
+        self.futures: dict = {}
+        self.pool: WorkerPool | None = None
+
+    def start(self, pool: WorkerPool) -> None:
+        """Submit every unfinished branch to ``pool`` (nothing if the sweeps are finished)."""
+        if not self.pending:
+            return
+        if pool.sweeping:
+            raise RuntimeError("this pool is already running a SweepRun")
+        pool.sweeping = True
+        self.pool = pool
+        keep = self.keep is not None
+        for t in sorted(self.pending):
+            i, d = self.tasks[t]
+            self.futures[pool.executor.submit(_run_task, t, self.specs[i], d,
+                                              list(self.records[t]), keep)] = t
+
+    def collect(self) -> list:
+        """Receive the points until every branch is finished; the SweepResults, in order."""
+        try:
+            if self.futures:
+                self._receive()
+        finally:
+            self.close()
+        elapsed = time.perf_counter() - self.wall
+        out = []
+        for i, s in enumerate(self.specs):
+            recs = {d: self.records[t] for t, (j, d) in enumerate(self.tasks) if j == i}
+            out.append(assemble(s, recs, resumed=self.resumed[i], wall_seconds=elapsed))
+        return out
+
+    def _receive(self) -> None:
+        q, futures = self.pool.queue, self.futures
+        total = sum(len(s.values) * len(s.directions) for s in self.specs)
+        with progress_bar(total, sum(self.resumed), self.progress, "sweeps") as bar:
+            left = sum(self.remaining.values())
+            while left > 0:
+                try:
+                    t, rec = q.get(timeout=0.5)
+                except queue_mod.Empty:
+                    done, _ = wait(futures, timeout=0, return_when=FIRST_EXCEPTION)
+                    for fut in done:
+                        if fut.exception() is not None:
+                            raise fut.exception()
+                    continue
+                self.records[t].append(rec)
+                ckpt = self.ckpts[self.tasks[t][0]]
+                if ckpt is not None:
+                    ckpt.append(rec)
+                left -= 1
+                bar.update(1)
+        for fut in futures:
+            _, kept = fut.result()
+            if kept is not None:
+                self.keep.update(kept)
+        self.pool.sweeping = False
+
+    def close(self) -> None:
+        """Close the checkpoint files (collect does it)."""
+        for c in self.ckpts:
+            if c is not None:
+                c.close()
+        self.ckpts = [None] * len(self.ckpts)
+
+
 def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress: bool = True,
-                    mp_context: str | None = None) -> list:
+                    mp_context: str | None = None, keep=None) -> list:
     """Run the branches of several sweeps in parallel processes.
 
     Parameters
@@ -109,6 +248,9 @@ def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress
         One tqdm bar over all points (only when stderr is a terminal).
     mp_context : {"forkserver", "spawn"}, optional
         Process start method (default forkserver, else spawn).
+    keep : RepresentativeResponses, optional
+        Filled with the recorded responses of the representative verdict points
+        (see :class:`SweepRun`).
 
     Returns
     -------
@@ -121,70 +263,20 @@ def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress
     if len(paths) != len(set(paths)):
         raise CaseError("checkpoint: two sweeps share one checkpoint file")
     check_workers(workers)
-    wall = time.perf_counter()
     tasks = [(i, d) for i, s in enumerate(specs) for d in s.directions]
     n_workers = process_count(workers, len(tasks))
     if n_workers == 1:
-        return [run_sweep(s, progress) for s in specs]
-
-    ckpts, done = [], []
+        return [run_sweep(s, progress, keep=keep) for s in specs]
+    run = SweepRun(specs, progress, keep)
+    if not run.pending:
+        return run.collect()
+    pool = WorkerPool(min(n_workers, len(run.pending)), mp_context)
     try:
-        for s in specs:
-            c, d = open_checkpoint(s)
-            ckpts.append(c)
-            done.append(d)
-        records = {t: list(done[i][d]) for t, (i, d) in enumerate(tasks)}
-        resumed = [sum(len(v) for v in d.values()) for d in done]
-        remaining = {t: len(specs[i].values) - len(records[t]) for t, (i, _) in enumerate(tasks)}
-        total = sum(len(s.values) * len(s.directions) for s in specs)
-        _pool_loop(specs, tasks, records, remaining, ckpts, n_workers, mp_context, progress,
-                   total, sum(resumed))
-    finally:
-        for c in ckpts:
-            if c is not None:
-                c.close()
-    elapsed = time.perf_counter() - wall
-    out = []
-    for i, s in enumerate(specs):
-        recs = {d: records[t] for t, (j, d) in enumerate(tasks) if j == i}
-        out.append(assemble(s, recs, resumed=resumed[i], wall_seconds=elapsed))
-    return out
-
-
-def _pool_loop(specs, tasks, records, remaining, ckpts, n_workers, mp_context, progress,
-               total, initial) -> None:
-    pending = {t for t, n in remaining.items() if n > 0}
-    if not pending:
-        return
-    ctx = _context(mp_context)
-    q = ctx.Queue()
-    warm = ctx.get_start_method() != "forkserver"
-    pool = ProcessPoolExecutor(max_workers=min(n_workers, len(pending)), mp_context=ctx,
-                               initializer=guarded_initializer,
-                               initargs=(os.getpid(), _init_worker, (q, warm)))
-    try:
-        futures = {pool.submit(_run_task, t, specs[tasks[t][0]], tasks[t][1], list(records[t])): t
-                   for t in sorted(pending)}
-        with progress_bar(total, initial, progress, "sweeps") as bar:
-            left = sum(remaining.values())
-            while left > 0:
-                try:
-                    t, rec = q.get(timeout=0.5)
-                except queue_mod.Empty:
-                    done, _ = wait(futures, timeout=0, return_when=FIRST_EXCEPTION)
-                    for fut in done:
-                        if fut.exception() is not None:
-                            raise fut.exception()
-                    continue
-                records[t].append(rec)
-                ckpt = ckpts[tasks[t][0]]
-                if ckpt is not None:
-                    ckpt.append(rec)
-                left -= 1
-                bar.update(1)
-        for fut in futures:
-            fut.result()
+        run.start(pool)
+        results = run.collect()
     except BaseException:
-        _terminate(pool)
+        run.close()
+        pool.terminate()
         raise
-    pool.shutdown(wait=True)
+    pool.close()
+    return results

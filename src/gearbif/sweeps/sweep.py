@@ -254,12 +254,14 @@ def torque_sweep_spec(case, mesh_frequency_hz, t_from, t_to, points, *, directio
 
 # --------------------------------------------------------------------------- running
 def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=None,
-               model=None) -> list[dict]:
+               model=None, keep=None) -> list[dict]:
     """Compute the points of one branch after the ``done`` ones; return all its records.
 
     ``on_point(record)`` is called after each newly computed point (checkpoint,
     progress). The model is rebuilt from ``spec.case`` unless given, so that a
-    worker process computes exactly what the parent would.
+    worker process computes exactly what the parent would. ``keep``, a
+    :class:`~gearbif.sweeps.verdicts.RepresentativeResponses`, is offered every
+    newly computed verdict point with its recorded response.
     """
     model = build_model(spec.case) if model is None else model
     grid = spec.grid(direction)
@@ -278,6 +280,8 @@ def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=
         else:
             res, rec = _verdict_point(model, spec, f, torque, state, index=i, direction=direction,
                                       start=start)
+            if keep is not None:
+                keep.offer(rec, res)
         records.append(rec)
         if on_point is not None:
             on_point(rec)
@@ -359,8 +363,12 @@ def open_checkpoint(spec: SweepSpec) -> tuple[SweepCheckpoint | None, dict[str, 
     return ckpt, done
 
 
-def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
-    """Run every branch of ``spec`` in this process (see :func:`parallel_sweeps` for more)."""
+def run_sweep(spec: SweepSpec, progress: bool = True, keep=None) -> SweepResult:
+    """Run every branch of ``spec`` in this process (see :func:`parallel_sweeps` for more).
+
+    ``keep``: a :class:`~gearbif.sweeps.verdicts.RepresentativeResponses` to fill
+    (see :func:`run_branch`).
+    """
     wall = time.perf_counter()
     model = build_model(spec.case)
     ckpt, done = open_checkpoint(spec)
@@ -377,7 +385,7 @@ def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
                 bar.update(1)
 
             for d in spec.directions:
-                records[d] = run_branch(spec, d, done[d], on_point, model=model)
+                records[d] = run_branch(spec, d, done[d], on_point, model=model, keep=keep)
     finally:
         if ckpt is not None:
             ckpt.close()

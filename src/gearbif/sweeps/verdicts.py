@@ -23,12 +23,15 @@ quasiperiodic, chaotic) are called coexisting.
 
 from __future__ import annotations
 
+import math
+
 from ..analysis.verdict_rules import REGIMES
 from . import fields as F
 
 __all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "verdict_record", "verdict_label",
            "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
-           "merge_point_verdicts", "coexisting_attractors", "attractor_text"]
+           "merge_point_verdicts", "coexisting_attractors", "attractor_text",
+           "RepresentativeResponses"]
 
 SYMMETRIES = ("symmetric", "symmetry broken", "weakly broken", "not applicable")
 DECIDED = ("periodic", "quasiperiodic", "chaotic")
@@ -57,6 +60,49 @@ def verdict_label(v: dict) -> str:
     regime, period, symmetry = verdict_key(v)
     base = f"period {period}" if regime == "periodic" else str(regime).replace("_", " ")
     return base if symmetry in (None, "", "not applicable") else f"{base}, {symmetry}"
+
+
+class RepresentativeResponses:
+    """The recorded response of the largest-RMS point of every distinct verdict, per branch.
+
+    A verdict's recorded response (a SimulationResult) is far larger than the
+    point's record, so a sweep keeps only these: fed every point of a branch in
+    sweep order (:meth:`offer`), it holds for each (direction, verdict key) the
+    first point of largest RMS with its response. Whichever point of a verdict
+    key has the largest RMS over all branches -- the first one on a tie, in
+    branch and sweep order, as ``gearbif run`` picks its examples -- is then
+    among those kept (:meth:`get`), and its response needs no computing again.
+    A branch computed in a worker process returns its own keeper, which
+    :meth:`update` merges.
+    """
+
+    def __init__(self):
+        self._best: dict = {}   # (direction, verdict key) -> (rms, index, response)
+
+    def offer(self, record: dict, response) -> None:
+        """Keep ``response`` if its point (a sweep point record) is its verdict's best so far."""
+        v = record.get("verdict")
+        rms = record.get("rms")
+        if response is None or v is None or record.get("status") != "ok" or rms is None \
+                or not math.isfinite(rms):
+            return
+        slot = (record["direction"], verdict_key(v))
+        if slot not in self._best or rms > self._best[slot][0]:
+            self._best[slot] = (float(rms), int(record["index"]), response)
+
+    def update(self, other: "RepresentativeResponses") -> None:
+        """Take the entries of another keeper (of other branches)."""
+        self._best.update(other._best)
+
+    def get(self, direction: str, index: int):
+        """The kept response of point ``index`` of the ``direction`` branch, or None."""
+        for (d, _), (_, i, response) in self._best.items():
+            if d == direction and i == int(index):
+                return response
+        return None
+
+    def __len__(self) -> int:
+        return len(self._best)
 
 
 # --------------------------------------------------------------------------- checks
