@@ -18,10 +18,8 @@
    orbits from 1.2 f_peak down to 0.75 f_peak, starting from the sweep's state
    there (``branch.json``) if :mod:`gearbif.bifurcation` is installed;
 5. **examples**: for every distinct verdict of the sweep (regime, period,
-   symmetry) the point of largest RMS; its verdict is computed again from the
-   same start state (the same inputs give the identical verdict, which is
-   checked) and its recorded response saved (``examples/*.npz``): no
-   classification of its own;
+   symmetry) the point of largest RMS, its verdict's recorded response saved
+   (``examples/*.npz``): no classification of its own;
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
    files, every figure of it also as PNG with the data drawn as NPZ in
    ``figures/``, and ``run.json``, the
@@ -30,7 +28,16 @@
    map's verdicts: counts, every undetermined / not settled point with its
    reason, coexisting attractors).
 
-Steps 3-5 share one process pool. A missing optional piece is skipped with a
+Steps 2-5 share one pool of warm worker processes: the sweep's two branches
+are submitted first (the longest chains), the map's points queue behind them
+and run while the sweep goes on, the continuation starts as soon as the sweep
+is finished, and the examples take the recorded responses the sweep's
+verdicts made (nothing is computed twice; only a point resumed from an
+earlier run, whose response was not kept, is computed again from its start
+state). ``timings`` in ``run.json``: ``modes``; ``sweep``, ``map`` and
+``computation`` (sweep, map, continuation and examples all done), each the
+wall seconds after the computation began (they overlap); ``report``;
+``total``. A missing optional piece is skipped with a
 note in ``run.json`` and in the report. Running again into the same folder
 resumes the sweep and the map (same case and options required) and recomputes
 the rest.
@@ -168,10 +175,12 @@ def representative_points(sweep, limit: int = 6) -> list[dict]:
 
     Chaotic and quasiperiodic first, then periodic by period, then not settled
     and undetermined. Each entry has the verdict key, where the point is
-    (``origin``, ``mesh_frequency_hz``, ``torque``), its stored ``verdict``
-    and the state it started from (``start``: the previous point's final
-    state, or None for the static equilibrium), from which the same verdict is
-    computed again.
+    (``origin``; ``direction`` and ``index`` of its branch; ``mesh_frequency_hz``,
+    ``torque``), its stored ``verdict`` and ``seconds``, and the state it
+    started from (``start``: the previous point's final state, or None for the
+    static equilibrium), from which the same verdict is computed again when
+    the sweep did not keep its recorded response (a point resumed from an
+    earlier run).
     """
     from .sweeps.verdicts import verdict_key
 
@@ -183,6 +192,7 @@ def representative_points(sweep, limit: int = 6) -> list[dict]:
                 continue
             start = None if b.start[i] == "equilibrium" else (b.final_q[i - 1], b.final_v[i - 1])
             cand = {"key": key, "origin": f"sweep {b.direction} point {i}", "rms": float(b.rms[i]),
+                    "direction": b.direction, "index": i, "seconds": float(b.seconds[i]),
                     "mesh_frequency_hz": float(b.mesh_frequency_hz[i]),
                     "torque": float(b.torque[i]), "verdict": v, "start": start}
             if key not in best or cand["rms"] > best[key]["rms"]:
@@ -221,6 +231,43 @@ def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float
                              period=1, initial=None if y0 is None else np.asarray(y0, float),
                              options=opts)
     return replace(branch, engine_branch=None), asdict(opts)
+
+
+def _done(fn, *args) -> cf.Future:
+    """A finished future of ``fn(*args)`` computed here (its exception kept, as a pool's)."""
+    f = cf.Future()
+    try:
+        f.set_result(fn(*args))
+    except Exception as exc:  # noqa: BLE001 - reported as a note by _collect_jobs
+        f.set_exception(exc)
+    return f
+
+
+def _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say, submit):
+    """Submit the primary-resonance branch (module docstring, step 4); its peak [Hz] or None."""
+    import importlib.util
+
+    ok = [(b.rms[i], b, i) for b in sweep.branches for i in range(len(b))
+          if b.status[i] == "ok" and np.isfinite(b.rms[i])]
+    if opts.continuation_steps <= 0 or not ok:
+        return None
+    if importlib.util.find_spec("gearbif.bifurcation") is None:
+        notes.append("continuation: gearbif.bifurcation is not available")
+        return None
+    _, b, i = max(ok, key=lambda t: t[0])
+    peak = float(b.mesh_frequency_hz[i])
+    grid = np.asarray(sweep.values)
+    j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
+    up = sweep.branch("up")
+    y0 = None
+    if up.status[j] == "ok":
+        y0 = model.to_kernel_state(up.final_q[j], up.final_v[j], float(grid[j]))
+    p_to = max(lo, 0.75 * peak)
+    say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
+        f"{grid[j]:g} -> {p_to:g} Hz, up to {opts.continuation_steps} steps")
+    submit("continuation", _continuation_task, case_toml, float(grid[j]), p_to,
+           float(case.sun_torque), y0, opts.continuation_steps, opts.rtol)
+    return peak
 
 
 # --------------------------------------------------------------------------- the run
@@ -293,7 +340,9 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.gear_model import build_model
     from .io.branches import branch_document
     from .plotting.report import build_report, publish
-    from .sweeps import frequency_sweep
+    from .sweeps import frequency_sweep_spec, run_sweep
+    from .sweeps.parallel import SweepRun, WorkerPool
+    from .sweeps.verdicts import RepresentativeResponses
 
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -321,84 +370,81 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     say(f"modes: {', '.join(f'{g.frequency_hz:.0f}' for g in modal.groups[:6])} Hz; "
         f"band {lo:g}-{hi:g} Hz")
 
-    # 2. sweep
+    # 2-5. sweep, map, continuation, examples: one pool of warm workers for all of them
     t0 = time.perf_counter()
     vo = opts.verdict_options()
     say(f"sweep: {opts.points} points up and down, a verdict at each ({vo.transient_periods} "
         f"transient, evidence up to {vo.max_periods}, {vo.record_periods} recorded periods)")
-    sweep = frequency_sweep(case, lo, hi, opts.points, "both", verdict=vo, progress=progress,
-                            checkpoint=out / "sweep.checkpoint.jsonl", workers=n_workers)
-    save_result(sweep, out / "sweep.npz", command_line=cmd)
-    files["sweep"] = "sweep.npz"
-    stage("sweep", t0)
-
-    # 3-5. map, continuation, examples on one pool
-    t0 = time.perf_counter()
-    pool = None
-    if n_workers > 1:
-        pool = cf.ProcessPoolExecutor(max_workers=n_workers,
-                                      mp_context=multiprocessing.get_context("spawn"))
+    spec = frequency_sweep_spec(case, lo, hi, opts.points, direction="both", verdict=vo,
+                                checkpoint=out / "sweep.checkpoint.jsonl")
+    kept = RepresentativeResponses()    # the examples' recorded responses, from the sweep
+    pool = sweep_run = threads = map_job = None
     jobs = {}
 
     def submit(name, fn, *args):
         if pool is not None:
-            jobs[name] = pool.submit(fn, *args)
+            jobs[name] = pool.executor.submit(fn, *args)
         else:
-            f = cf.Future()
-            try:
-                f.set_result(fn(*args))
-            except Exception as exc:  # noqa: BLE001 - reported as a note below
-                f.set_exception(exc)
-            jobs[name] = f
+            jobs[name] = _done(fn, *args)
 
-    peak = None
-    ok = [(b.rms[i], b, i) for b in sweep.branches for i in range(len(b))
-          if b.status[i] == "ok" and np.isfinite(b.rms[i])]
-    try:
-        if opts.continuation_steps > 0 and ok:
-            import importlib.util
-
-            if importlib.util.find_spec("gearbif.bifurcation") is None:
-                notes.append("continuation: gearbif.bifurcation is not available")
-            else:
-                _, b, i = max(ok, key=lambda t: t[0])
-                peak = float(b.mesh_frequency_hz[i])
-                grid = np.asarray(sweep.values)
-                j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
-                up = sweep.branch("up")
-                y0 = None
-                if up.status[j] == "ok":
-                    y0 = model.to_kernel_state(up.final_q[j], up.final_v[j], float(grid[j]))
-                p_to = max(lo, 0.75 * peak)
-                say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
-                    f"{grid[j]:g} -> {p_to:g} Hz, up to {opts.continuation_steps} steps")
-                submit("continuation", _continuation_task, case_toml, float(grid[j]), p_to,
-                       float(case.sun_torque), y0, opts.continuation_steps, opts.rtol)
+    def map_stage():
         try:
-            map_result = _run_map(case, opts, lo, hi, out, pool, n_workers, progress, cmd, notes, say)
+            result = _run_map(case, opts, lo, hi, out, None if pool is None else pool.executor,
+                              n_workers, progress, cmd, notes, say)
         except CaseError:
             raise  # e.g. a map of other settings in DIR/map: the user must choose
         except Exception as exc:  # noqa: BLE001 - the rest of the run still gets its report
-            map_result = None
+            result = None
             notes.append(f"map: failed ({type(exc).__name__}: {exc})")
+        return result, round(time.perf_counter() - t0, 3)
+
+    try:
+        if n_workers > 1:
+            sweep_run = SweepRun([spec], progress, kept)
+            pool = WorkerPool(n_workers)
+            sweep_run.start(pool)     # the sweep's branches first: the longest chains
+            threads = cf.ThreadPoolExecutor(max_workers=1)
+            map_job = threads.submit(map_stage)   # its points queue behind the branches
+            sweep = sweep_run.collect()[0]
+        else:
+            sweep = run_sweep(spec, progress, keep=kept)
+        save_result(sweep, out / "sweep.npz", command_line=cmd)
+        files["sweep"] = "sweep.npz"
+        stage("sweep", t0)
+        peak = _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say,
+                                    submit)
+        map_result, timings["map"] = map_job.result() if map_job is not None else map_stage()
         if map_result is not None:
             files["map"] = "map"
-        timings["map"] = round(time.perf_counter() - t0, 3)
         reps = representative_points(sweep, opts.max_examples)
         where = ", ".join(f"{_label(r['key'])} at {r['mesh_frequency_hz']:g} Hz" for r in reps)
         say(f"examples: {len(reps)} representative points ({where})")
         for k, r in enumerate(reps):
-            submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"], r["torque"],
-                   r["start"], vo.to_dict())
+            response = kept.get(r["direction"], r["index"])
+            if response is not None:    # the sweep kept its verdict's recorded response
+                jobs[f"example{k}"] = _done(lambda r=r, sim=response: {
+                    "verdict": r["verdict"], "seconds": r["seconds"], "simulation": sim,
+                    "status": "ok"})
+            else:                       # (a resumed point) its verdict again, same start
+                submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"],
+                       r["torque"], r["start"], vo.to_dict())
         examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress)
-    finally:
+    except BaseException:
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.terminate()
+        raise
+    finally:
+        if sweep_run is not None:
+            sweep_run.close()
+        if threads is not None:
+            threads.shutdown(wait=True)
+    if pool is not None:
+        pool.close()
     if branch is not None:
         br, copts = branch
         save_json(branch_document(br, case, copts, cmd), out / "branch.json")
         files["branch"] = "branch.json"
-    stage("map_continuation_examples", t0)
+    stage("computation", t0)
 
     # 6. manifest and report
     t0 = time.perf_counter()
@@ -554,9 +600,10 @@ def _jump_text(h: dict) -> str:
 def format_summary(result: RunResult) -> str:
     """The short text summary ``gearbif run`` prints."""
     s, t = result.summary, result.timings
-    lines = [f"gearbif run {s['case']}: {t.get('total', 0):.0f} s "
-             f"(sweep {t.get('sweep', 0):.0f} s, map/continuation/examples "
-             f"{t.get('map_continuation_examples', 0):.0f} s, report {t.get('report', 0):.0f} s)",
+    lines = [f"gearbif run {s['case']}: {t.get('total', 0):.0f} s (sweep, map, continuation "
+             f"and examples {t.get('computation', 0):.0f} s: sweep done after "
+             f"{t.get('sweep', 0):.0f} s, map after {t.get('map', 0):.0f} s; report "
+             f"{t.get('report', 0):.0f} s)",
              "  modes [Hz]: " + ", ".join(f"{f:.0f}" for f in s["modes_hz"][:8])]
     if s.get("max_rms") is not None:
         lines.append(f"  sweep {s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['sweep_points']} points "
