@@ -19,7 +19,9 @@
    there (``branch.json``) if :mod:`gearbif.bifurcation` is installed;
 5. **examples**: for every distinct verdict of the sweep (regime, period,
    symmetry) the point of largest RMS, its verdict's recorded response saved
-   (``examples/*.npz``): no classification of its own;
+   (``examples/*.npz``): no classification of its own (``computed_again`` in
+   its entry of ``run.json``: whether the response had to be computed again,
+   see below);
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
    files, every figure of it also as PNG with the data drawn as NPZ in
    ``figures/``, and ``run.json``, the
@@ -216,7 +218,7 @@ def _example_task(case_toml: str, f_hz: float, torque: float, start, verdict: di
                                  (np.asarray(start[0], float), np.asarray(start[1], float)))
     record, timing = verdict_record(v)
     return {"verdict": record, "seconds": timing.get("wall_seconds"), "simulation": v.record,
-            "status": v.status}
+            "status": v.status, "computed_again": True}
 
 
 def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float, y0, steps: int,
@@ -424,7 +426,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
             if response is not None:    # the sweep kept its verdict's recorded response
                 jobs[f"example{k}"] = _done(lambda r=r, sim=response: {
                     "verdict": r["verdict"], "seconds": r["seconds"], "simulation": sim,
-                    "status": "ok"})
+                    "status": "ok", "computed_again": False})
             else:                       # (a resumed point) its verdict again, same start
                 submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"],
                        r["torque"], r["start"], vo.to_dict())
@@ -530,6 +532,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
         # a failed record is kept with its status (the report says it failed)
         save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
         entry = {"file": rel, "verdict": verdict, "seconds": res["seconds"],
+                 "computed_again": res["computed_again"],
                  "selected_from": {"point": r["origin"], "verdict": list(r["key"])}}
         files["examples"].append(entry)
         examples.append({**entry, "simulation": sim})

@@ -104,3 +104,29 @@ def test_the_same_inputs_give_the_same_verdict():
                                np.array([1.0, 0.0]))
     strip = lambda d: {k: v for k, v in d.items() if k != "budget"}      # noqa: E731
     assert strip(a.to_dict()) == strip(b.to_dict())
+
+
+def test_duffing_period_five_attractor_is_proven_from_its_return_period():
+    """gamma = 0.2604: from (1, 0) the trajectory settles on a period-5 orbit that coexists
+    with the stable period-1 orbit (its samples return after 5 forcing periods). The probe's
+    return period is shot for first: the verdict is that orbit, proven at the probe, with the
+    product of its multipliers exp(-5 delta T) (Liouville); the trajectory, integrated
+    independently by scipy, ends on one of its points."""
+    from scipy.integrate import solve_ivp
+
+    delta, gamma, T = 0.25, 0.2604, 2 * np.pi
+    v = classify_forced_system(duffing_rhs, duffing_jvp, np.array([delta, gamma]), T,
+                               np.array([1.0, 0.0]))
+    assert (v.regime, v.period, v.rule) == ("periodic", 5, "P"), v.reasons
+    mu = np.array(v.orbit.multipliers)
+    assert abs(np.prod(mu)) == pytest.approx(np.exp(-delta * 5 * T), rel=1e-6)
+    assert v.budget["evidence_periods"] <= VerdictOptions().probe_periods + 5 * 50
+    # the orbit's five points (v.final_state is its first) and where the trajectory ends
+    rhs = lambda t, y: [y[1], -delta * y[1] + y[0] - y[0] ** 3 + gamma * np.cos(t)]  # noqa: E731
+    orbit = solve_ivp(rhs, (0.0, 5 * T), v.final_state, t_eval=T * np.arange(6),
+                      method="DOP853", rtol=1e-11, atol=1e-12).y.T
+    assert np.linalg.norm(orbit[5] - orbit[0]) < 1e-6                    # period 5 ...
+    assert min(np.linalg.norm(orbit[k] - orbit[0]) for k in range(1, 5)) > 0.1   # ... minimal
+    end = solve_ivp(rhs, (0.0, 300 * T), [1.0, 0.0], t_eval=[300 * T], method="DOP853",
+                    rtol=1e-9, atol=1e-11).y[:, -1]
+    assert min(np.linalg.norm(orbit[:5] - end, axis=1)) < 1e-5   # measured 2e-7 (still nearing)

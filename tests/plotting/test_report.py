@@ -204,8 +204,9 @@ def test_cli_report(results, tmp_path, capsys):
 def test_run_pipeline_tiny(tmp_path):
     """run_analysis end to end on the 4-DOF case with tiny settings; the run folder reports again.
 
-    The examples are the verdicts of sweep points computed again from the same start: the
-    identical verdict the sweep stored."""
+    The examples are the recorded responses of the sweep points' verdicts, kept by the sweep;
+    after a resumed sweep they are computed again from the same start: the identical verdict
+    and response."""
     from gearbif.io import load_result
     from gearbif.pipeline import RunOptions, run_analysis
 
@@ -226,6 +227,21 @@ def test_run_pipeline_tiny(tmp_path):
     for ex in run["files"]["examples"]:
         _, direction, _, i = ex["selected_from"]["point"].split()
         assert ex["verdict"] == sweep.branch(direction).verdicts[int(i)]
+        assert not ex["computed_again"]      # the sweep's own recorded response
+        sim = load_result(tmp_path / "run" / ex["file"])
+        assert np.array_equal(sim.final_q, sweep.branch(direction).final_q[int(i)])
+    first_q = {ex["file"]: load_result(tmp_path / "run" / ex["file"]).q
+               for ex in run["files"]["examples"]}
+    # run again into the folder: sweep and map are resumed, and the examples, whose responses
+    # a resumed sweep does not hold, are computed again from their start states: identical
+    again_run = run_analysis("masoumi2015-rotational", tmp_path / "run", workers=1,
+                             options=opts, progress=False)
+    assert not again_run.notes
+    for ex, ex2 in zip(run["files"]["examples"], again_run.files["examples"], strict=True):
+        assert ex2["computed_again"] and ex2["verdict"] == ex["verdict"]
+        assert ex2["file"] == ex["file"]
+        # the same response, bit for bit
+        assert np.array_equal(load_result(tmp_path / "run" / ex["file"]).q, first_q[ex["file"]])
     digest = run["summary"]["sweep_verdicts"]
     assert sum(digest["counts"].values()) == 10 and sum(run["summary"]["map"]["counts"].values()) == 6
     again = build_report([tmp_path / "run"], tmp_path / "again.html")

@@ -99,3 +99,28 @@ def test_a_damaged_verdict_is_refused_naming_the_field(change, message):
     with pytest.raises(FieldError) as err:
         check_verdict(v)
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_representative_responses_keep_the_first_largest_rms_per_branch_and_verdict():
+    """What gearbif run shows as examples: per distinct verdict the first point of largest RMS
+    over the branches in order; the keeper holds it whichever branch it is on."""
+    from gearbif.sweeps.verdicts import RepresentativeResponses
+
+    def rec(direction, index, rms, status="ok", **kw):
+        return {**point(direction, rms, status, **kw), "index": index}
+
+    up, down = RepresentativeResponses(), RepresentativeResponses()
+    for i, (rms, kw) in enumerate([(1.0, {}), (3.0, {}), (3.0, {}), (2.0, {"regime": "chaotic"}),
+                                   (9.0, {"status": "failed"}), (float("nan"), {})]):
+        status = kw.pop("status", "ok")
+        up.offer(rec("up", i, rms, status, **kw), f"up{i}")
+    for i, rms in enumerate([3.0, 5.0]):
+        down.offer(rec("down", i, rms, regime="chaotic"), f"down{i}")
+    up.offer(rec("up", 9, 8.0), None)           # no response (a failed record): nothing kept
+    kept = RepresentativeResponses()
+    kept.update(up)
+    kept.update(down)
+    assert kept.get("up", 1) == "up1"           # period 1: 3.0 first at index 1, not 2
+    assert kept.get("up", 2) is None and kept.get("up", 4) is None and kept.get("up", 5) is None
+    assert kept.get("up", 3) == "up3" and kept.get("down", 1) == "down1"   # chaotic, per branch
+    assert kept.get("down", 0) is None and len(kept) == 3
