@@ -23,7 +23,8 @@
    its entry of ``run.json``: whether the response had to be computed again,
    see below);
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
-   files, every figure of it also as PNG with the data drawn as NPZ in
+   files (its examples section drawn on a worker meanwhile), every figure of
+   it also as PNG with the data drawn as NPZ in
    ``figures/``, and ``run.json``, the
    manifest of the run (case, options, gearbif version, command line, timings,
    files, the verdicts of the examples and a digest of the sweep's and the
@@ -440,27 +441,34 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
             sweep_run.close()
         if threads is not None:
             threads.shutdown(wait=True)
-    if pool is not None:
-        pool.close()
     if branch is not None:
         br, copts = branch
         save_json(branch_document(br, case, copts, cmd), out / "branch.json")
         files["branch"] = "branch.json"
     stage("computation", t0)
 
-    # 6. manifest and report
-    t0 = time.perf_counter()
-    summary = _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples)
-    manifest = {"format": RUN_FORMAT, "format_version": 1, "gearbif_version": __version__,
-                "created": created, "command_line": cmd, "case": case.name, "case_toml": case_toml,
-                "quick": bool(quick and options is None), "workers": n_workers,
-                "options": opts.to_dict(), "files": files, "timings": timings, "notes": notes,
-                "summary": summary, "report": "report.html"}
-    save_json(_jsonable(manifest), out / "run.json")
-    say("report: building")
-    # from the saved files (the provenance lists them); every figure also as PNG + NPZ
-    rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
-                       figure_dir=out / "figures")
+    # 6. manifest and report (the examples drawn on a worker meanwhile)
+    try:
+        t0 = time.perf_counter()
+        summary = _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples)
+        manifest = {"format": RUN_FORMAT, "format_version": 1, "gearbif_version": __version__,
+                    "created": created, "command_line": cmd, "case": case.name,
+                    "case_toml": case_toml, "quick": bool(quick and options is None),
+                    "workers": n_workers, "options": opts.to_dict(), "files": files,
+                    "timings": timings, "notes": notes, "summary": summary,
+                    "report": "report.html"}
+        save_json(_jsonable(manifest), out / "run.json")
+        say("report: building")
+        # from the saved files (the provenance lists them); every figure also as PNG + NPZ
+        rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
+                           figure_dir=out / "figures",
+                           executor=None if pool is None else pool.executor)
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+        raise
+    if pool is not None:
+        pool.close()
     files["report"] = "report.html"
     files["figures"] = sorted(Path(p).relative_to(out).as_posix() for p in rep.figure_files)
     stage("report", t0)

@@ -156,3 +156,26 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
                  "--figures", str(tmp_path / "r.html")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gearbif: error: --figures:") and err.count("\n") == 1
+
+
+def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path):
+    """build_report(executor=...) draws the examples section in another process (gearbif run
+    does, on its workers): the same report, figures and JSON as drawn in this one."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from gearbif.plotting.report import build_report
+
+    _, out = run
+    here = build_report([out], tmp_path / "here.html", figure_dir=tmp_path / "here")
+    with cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
+        there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
+                             executor=ex)
+    assert there.sections == here.sections and there.figures == here.figures
+    strip = lambda p: {k: v for k, v in json.loads(Path(p).read_text()).items()   # noqa: E731
+                       if k not in ("created", "inputs")}
+    assert strip(there.json_path) == strip(here.json_path)
+    names = sorted(p.name for p in (tmp_path / "here").glob("*.png"))
+    assert names and names == sorted(p.name for p in (tmp_path / "there").glob("*.png"))
+    for name in names:
+        assert (tmp_path / "there" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()

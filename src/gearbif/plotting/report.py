@@ -467,8 +467,21 @@ def _render_md(title: str, meta: str, sections: list, asset_dir: Path) -> tuple[
 
 
 # --------------------------------------------------------------------------- the report
+def _examples_part(examples, case):
+    """The examples section built in another process: (section, its entries of the JSON)."""
+    from ..model.gear_model import build_model
+    from .report_examples import examples_section
+
+    try:    # as _case_sections: no model (no bearing forces) for a case that cannot assemble
+        model = None if case is None else build_model(case)
+    except Exception:  # noqa: BLE001
+        model = None
+    doc: dict = {}
+    return examples_section(examples, model, doc), doc
+
+
 def build_report(results, out_path, fmt: str = "html", title: str | None = None,
-                 figure_dir=None) -> ReportResult:
+                 figure_dir=None, executor=None) -> ReportResult:
     """Write one analysis report of ``results`` to ``out_path`` (+ JSON beside it).
 
     Parameters
@@ -486,6 +499,10 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         Also write every figure there as ``NN_<name>.png`` with the data drawn
         beside it as ``NN_<name>.npz`` (:func:`~gearbif.plotting.report_sections.figure_data`);
         created if missing.
+    executor : concurrent.futures.Executor, optional
+        Draw the examples section (about half the drawing of a ``gearbif run``
+        report) there, e.g. in a worker process, while this process draws the
+        others; the report is the same (drawn here if that fails).
 
     Returns
     -------
@@ -516,6 +533,9 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     doc = {"format": REPORT_FORMAT, "format_version": 1, "title": title, "created": created,
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
+    examples_job = None
+    if executor is not None and acc.examples:
+        examples_job = executor.submit(_examples_part, acc.examples, case)
     details, model = _case_sections(case, acc, doc)
     from .report_contact import contact_section
     from .report_examples import examples_section
@@ -523,12 +543,21 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    results = [s for s in (sweeps_section(acc.sweeps, model, doc, special),
-                           contact_section(acc.sweeps, acc.branches, model, doc),
-                           maps_section(acc.maps, doc, acc.curves),
-                           rs.branches_section(acc.branches, acc.sweeps, doc, special),
-                           rs.special_section(special),
-                           examples_section(acc.examples, model, doc)) if s is not None]
+    results = [sweeps_section(acc.sweeps, model, doc, special),
+               contact_section(acc.sweeps, acc.branches, model, doc),
+               maps_section(acc.maps, doc, acc.curves),
+               rs.branches_section(acc.branches, acc.sweeps, doc, special),
+               rs.special_section(special)]
+    examples = None
+    if examples_job is not None:
+        try:
+            examples, part = examples_job.result()
+            doc.update(part)
+        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
+            examples_job = None
+    if examples_job is None:
+        examples = examples_section(acc.examples, model, doc)
+    results = [s for s in results + [examples] if s is not None]
     # the answer first (regimes, special points, jumps), then the results, then the case
     sections = [summary_section(acc.sweeps, acc.maps, special, case, doc)] + results + details
     sections.append(_provenance_section(acc, doc, out.parent))
