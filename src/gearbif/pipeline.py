@@ -342,7 +342,6 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
     from .io.branches import branch_document
-    from .plotting.report import build_report, publish
     from .sweeps import frequency_sweep_spec, run_sweep
     from .sweeps.parallel import SweepRun, WorkerPool
     from .sweeps.verdicts import RepresentativeResponses
@@ -459,6 +458,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
                     "report": "report.html"}
         save_json(_jsonable(manifest), out / "run.json")
         say("report: building")
+        from .plotting.report import build_report, publish   # (matplotlib: not before the pool)
+
         # from the saved files (the provenance lists them); every figure also as PNG + NPZ
         rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
                            figure_dir=out / "figures",
@@ -596,7 +597,7 @@ def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> 
 
 
 def _jsonable(value):
-    from .plotting.report import jsonable
+    from .sweeps.fields import jsonable   # (the report's JSON hygiene; no matplotlib)
 
     return jsonable(value)
 
