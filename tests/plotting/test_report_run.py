@@ -158,24 +158,31 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
     assert err.startswith("gearbif: error: --figures:") and err.count("\n") == 1
 
 
-def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path):
+def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch):
     """build_report(executor=...) draws the examples section in another process (gearbif run
-    does, on its workers): the same report, figures and JSON as drawn in this one."""
+    does, on its workers; here it may not be drawn in this one): the same report, figures and
+    JSON as the run's own, drawn in one process."""
     import concurrent.futures as cf
     import multiprocessing
 
+    import gearbif.plotting.report_examples as report_examples
     from gearbif.plotting.report import build_report
 
-    _, out = run
-    here = build_report([out], tmp_path / "here.html", figure_dir=tmp_path / "here")
+    def not_here(*args):
+        raise AssertionError("the examples section was drawn in the main process")
+
+    res, out = run        # its report was drawn in one process (workers=1)
+    monkeypatch.setattr(report_examples, "examples_section", not_here)
     with cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
         there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
-                             executor=ex)
-    assert there.sections == here.sections and there.figures == here.figures
+                             title=f"gearbif analysis of {res.summary['case']}", executor=ex)
+    # (not compared: when and where each report was written, and the run manifest, which
+    # the run completed after its report)
     strip = lambda p: {k: v for k, v in json.loads(Path(p).read_text()).items()   # noqa: E731
-                       if k not in ("created", "inputs")}
-    assert strip(there.json_path) == strip(here.json_path)
-    names = sorted(p.name for p in (tmp_path / "here").glob("*.png"))
+                       if k not in ("created", "inputs", "files_read", "runs")}
+    assert strip(there.json_path) == strip(out / "report.json")
+    assert "examples" in strip(there.json_path)
+    names = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert names and names == sorted(p.name for p in (tmp_path / "there").glob("*.png"))
     for name in names:
-        assert (tmp_path / "there" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+        assert (tmp_path / "there" / name).read_bytes() == (out / "figures" / name).read_bytes()
