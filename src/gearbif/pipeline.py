@@ -18,19 +18,29 @@
    orbits from 1.2 f_peak down to 0.75 f_peak, starting from the sweep's state
    there (``branch.json``) if :mod:`gearbif.bifurcation` is installed;
 5. **examples**: for every distinct verdict of the sweep (regime, period,
-   symmetry) the point of largest RMS; its verdict is computed again from the
-   same start state (the same inputs give the identical verdict, which is
-   checked) and its recorded response saved (``examples/*.npz``): no
-   classification of its own;
+   symmetry) the point of largest RMS, its verdict's recorded response saved
+   (``examples/*.npz``): no classification of its own (``computed_again`` in
+   its entry of ``run.json``: whether the response had to be computed again,
+   see below);
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
-   files, every figure of it also as PNG with the data drawn as NPZ in
+   files (its examples section drawn on a worker meanwhile), every figure of
+   it also as PNG with the data drawn as NPZ in
    ``figures/``, and ``run.json``, the
    manifest of the run (case, options, gearbif version, command line, timings,
    files, the verdicts of the examples and a digest of the sweep's and the
    map's verdicts: counts, every undetermined / not settled point with its
    reason, coexisting attractors).
 
-Steps 3-5 share one process pool. A missing optional piece is skipped with a
+Steps 2-5 share one pool of warm worker processes: the sweep's two branches
+are submitted first (the longest chains), the map's points queue behind them
+and run while the sweep goes on, the continuation starts as soon as the sweep
+is finished, and the examples take the recorded responses the sweep's
+verdicts made (nothing is computed twice; only a point resumed from an
+earlier run, whose response was not kept, is computed again from its start
+state). ``timings`` in ``run.json``: ``modes``; ``sweep``, ``map`` and
+``computation`` (sweep, map, continuation and examples all done), each the
+wall seconds after the computation began (they overlap); ``report``;
+``total``. A missing optional piece is skipped with a
 note in ``run.json`` and in the report. Running again into the same folder
 resumes the sweep and the map (same case and options required) and recomputes
 the rest.
@@ -42,7 +52,6 @@ import concurrent.futures as cf
 import datetime as _dt
 import json
 import math
-import multiprocessing
 import os
 import sys
 import time
@@ -53,6 +62,7 @@ import numpy as np
 
 from ._version import __version__
 from .model.case import Case, CaseError
+from .pipeline_summary import format_summary, run_summary, verdict_digest  # noqa: F401 (re-exported)
 
 RUN_FORMAT = "gearbif.run"
 
@@ -168,10 +178,12 @@ def representative_points(sweep, limit: int = 6) -> list[dict]:
 
     Chaotic and quasiperiodic first, then periodic by period, then not settled
     and undetermined. Each entry has the verdict key, where the point is
-    (``origin``, ``mesh_frequency_hz``, ``torque``), its stored ``verdict``
-    and the state it started from (``start``: the previous point's final
-    state, or None for the static equilibrium), from which the same verdict is
-    computed again.
+    (``origin``; ``direction`` and ``index`` of its branch; ``mesh_frequency_hz``,
+    ``torque``), its stored ``verdict`` and ``seconds``, and the state it
+    started from (``start``: the previous point's final state, or None for the
+    static equilibrium), from which the same verdict is computed again when
+    the sweep did not keep its recorded response (a point resumed from an
+    earlier run).
     """
     from .sweeps.verdicts import verdict_key
 
@@ -183,6 +195,7 @@ def representative_points(sweep, limit: int = 6) -> list[dict]:
                 continue
             start = None if b.start[i] == "equilibrium" else (b.final_q[i - 1], b.final_v[i - 1])
             cand = {"key": key, "origin": f"sweep {b.direction} point {i}", "rms": float(b.rms[i]),
+                    "direction": b.direction, "index": i, "seconds": float(b.seconds[i]),
                     "mesh_frequency_hz": float(b.mesh_frequency_hz[i]),
                     "torque": float(b.torque[i]), "verdict": v, "start": start}
             if key not in best or cand["rms"] > best[key]["rms"]:
@@ -206,7 +219,7 @@ def _example_task(case_toml: str, f_hz: float, torque: float, start, verdict: di
                                  (np.asarray(start[0], float), np.asarray(start[1], float)))
     record, timing = verdict_record(v)
     return {"verdict": record, "seconds": timing.get("wall_seconds"), "simulation": v.record,
-            "status": v.status}
+            "status": v.status, "computed_again": True}
 
 
 def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float, y0, steps: int,
@@ -221,6 +234,43 @@ def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float
                              period=1, initial=None if y0 is None else np.asarray(y0, float),
                              options=opts)
     return replace(branch, engine_branch=None), asdict(opts)
+
+
+def _done(fn, *args) -> cf.Future:
+    """A finished future of ``fn(*args)`` computed here (its exception kept, as a pool's)."""
+    f = cf.Future()
+    try:
+        f.set_result(fn(*args))
+    except Exception as exc:  # noqa: BLE001 - reported as a note by _collect_jobs
+        f.set_exception(exc)
+    return f
+
+
+def _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say, submit):
+    """Submit the primary-resonance branch (module docstring, step 4); its peak [Hz] or None."""
+    import importlib.util
+
+    ok = [(b.rms[i], b, i) for b in sweep.branches for i in range(len(b))
+          if b.status[i] == "ok" and np.isfinite(b.rms[i])]
+    if opts.continuation_steps <= 0 or not ok:
+        return None
+    if importlib.util.find_spec("gearbif.bifurcation") is None:
+        notes.append("continuation: gearbif.bifurcation is not available")
+        return None
+    _, b, i = max(ok, key=lambda t: t[0])
+    peak = float(b.mesh_frequency_hz[i])
+    grid = np.asarray(sweep.values)
+    j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
+    up = sweep.branch("up")
+    y0 = None
+    if up.status[j] == "ok":
+        y0 = model.to_kernel_state(up.final_q[j], up.final_v[j], float(grid[j]))
+    p_to = max(lo, 0.75 * peak)
+    say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
+        f"{grid[j]:g} -> {p_to:g} Hz, up to {opts.continuation_steps} steps")
+    submit("continuation", _continuation_task, case_toml, float(grid[j]), p_to,
+           float(case.sun_torque), y0, opts.continuation_steps, opts.rtol)
+    return peak
 
 
 # --------------------------------------------------------------------------- the run
@@ -292,8 +342,9 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
     from .io.branches import branch_document
-    from .plotting.report import build_report, publish
-    from .sweeps import frequency_sweep
+    from .sweeps import frequency_sweep_spec, run_sweep
+    from .sweeps.parallel import SweepRun, WorkerPool
+    from .sweeps.verdicts import RepresentativeResponses
 
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -321,98 +372,104 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     say(f"modes: {', '.join(f'{g.frequency_hz:.0f}' for g in modal.groups[:6])} Hz; "
         f"band {lo:g}-{hi:g} Hz")
 
-    # 2. sweep
+    # 2-5. sweep, map, continuation, examples: one pool of warm workers for all of them
     t0 = time.perf_counter()
     vo = opts.verdict_options()
     say(f"sweep: {opts.points} points up and down, a verdict at each ({vo.transient_periods} "
         f"transient, evidence up to {vo.max_periods}, {vo.record_periods} recorded periods)")
-    sweep = frequency_sweep(case, lo, hi, opts.points, "both", verdict=vo, progress=progress,
-                            checkpoint=out / "sweep.checkpoint.jsonl", workers=n_workers)
-    save_result(sweep, out / "sweep.npz", command_line=cmd)
-    files["sweep"] = "sweep.npz"
-    stage("sweep", t0)
-
-    # 3-5. map, continuation, examples on one pool
-    t0 = time.perf_counter()
-    pool = None
-    if n_workers > 1:
-        pool = cf.ProcessPoolExecutor(max_workers=n_workers,
-                                      mp_context=multiprocessing.get_context("spawn"))
+    spec = frequency_sweep_spec(case, lo, hi, opts.points, direction="both", verdict=vo,
+                                checkpoint=out / "sweep.checkpoint.jsonl")
+    kept = RepresentativeResponses()    # the examples' recorded responses, from the sweep
+    pool = sweep_run = threads = map_job = None
     jobs = {}
 
     def submit(name, fn, *args):
         if pool is not None:
-            jobs[name] = pool.submit(fn, *args)
+            jobs[name] = pool.executor.submit(fn, *args)
         else:
-            f = cf.Future()
-            try:
-                f.set_result(fn(*args))
-            except Exception as exc:  # noqa: BLE001 - reported as a note below
-                f.set_exception(exc)
-            jobs[name] = f
+            jobs[name] = _done(fn, *args)
 
-    peak = None
-    ok = [(b.rms[i], b, i) for b in sweep.branches for i in range(len(b))
-          if b.status[i] == "ok" and np.isfinite(b.rms[i])]
-    try:
-        if opts.continuation_steps > 0 and ok:
-            import importlib.util
-
-            if importlib.util.find_spec("gearbif.bifurcation") is None:
-                notes.append("continuation: gearbif.bifurcation is not available")
-            else:
-                _, b, i = max(ok, key=lambda t: t[0])
-                peak = float(b.mesh_frequency_hz[i])
-                grid = np.asarray(sweep.values)
-                j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
-                up = sweep.branch("up")
-                y0 = None
-                if up.status[j] == "ok":
-                    y0 = model.to_kernel_state(up.final_q[j], up.final_v[j], float(grid[j]))
-                p_to = max(lo, 0.75 * peak)
-                say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
-                    f"{grid[j]:g} -> {p_to:g} Hz, up to {opts.continuation_steps} steps")
-                submit("continuation", _continuation_task, case_toml, float(grid[j]), p_to,
-                       float(case.sun_torque), y0, opts.continuation_steps, opts.rtol)
+    def map_stage():
         try:
-            map_result = _run_map(case, opts, lo, hi, out, pool, n_workers, progress, cmd, notes, say)
+            result = _run_map(case, opts, lo, hi, out, None if pool is None else pool.executor,
+                              n_workers, progress, cmd, notes, say)
         except CaseError:
             raise  # e.g. a map of other settings in DIR/map: the user must choose
         except Exception as exc:  # noqa: BLE001 - the rest of the run still gets its report
-            map_result = None
+            result = None
             notes.append(f"map: failed ({type(exc).__name__}: {exc})")
+        return result, round(time.perf_counter() - t0, 3)
+
+    try:
+        if n_workers > 1:
+            sweep_run = SweepRun([spec], progress, kept)
+            pool = WorkerPool(n_workers)
+            sweep_run.start(pool)     # the sweep's branches first: the longest chains
+            threads = cf.ThreadPoolExecutor(max_workers=1)
+            map_job = threads.submit(map_stage)   # its points queue behind the branches
+            sweep = sweep_run.collect()[0]
+        else:
+            sweep = run_sweep(spec, progress, keep=kept)
+        save_result(sweep, out / "sweep.npz", command_line=cmd)
+        files["sweep"] = "sweep.npz"
+        stage("sweep", t0)
+        peak = _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say,
+                                    submit)
+        map_result, timings["map"] = map_job.result() if map_job is not None else map_stage()
         if map_result is not None:
             files["map"] = "map"
-        timings["map"] = round(time.perf_counter() - t0, 3)
         reps = representative_points(sweep, opts.max_examples)
         where = ", ".join(f"{_label(r['key'])} at {r['mesh_frequency_hz']:g} Hz" for r in reps)
         say(f"examples: {len(reps)} representative points ({where})")
         for k, r in enumerate(reps):
-            submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"], r["torque"],
-                   r["start"], vo.to_dict())
+            response = kept.get(r["direction"], r["index"])
+            if response is not None:    # the sweep kept its verdict's recorded response
+                jobs[f"example{k}"] = _done(lambda r=r, sim=response: {
+                    "verdict": r["verdict"], "seconds": r["seconds"], "simulation": sim,
+                    "status": "ok", "computed_again": False})
+            else:                       # (a resumed point) its verdict again, same start
+                submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"],
+                       r["torque"], r["start"], vo.to_dict())
         examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress)
-    finally:
+    except BaseException:
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.terminate()
+        raise
+    finally:
+        if sweep_run is not None:
+            sweep_run.close()
+        if threads is not None:
+            threads.shutdown(wait=True)
     if branch is not None:
         br, copts = branch
         save_json(branch_document(br, case, copts, cmd), out / "branch.json")
         files["branch"] = "branch.json"
-    stage("map_continuation_examples", t0)
+    stage("computation", t0)
 
-    # 6. manifest and report
-    t0 = time.perf_counter()
-    summary = _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples)
-    manifest = {"format": RUN_FORMAT, "format_version": 1, "gearbif_version": __version__,
-                "created": created, "command_line": cmd, "case": case.name, "case_toml": case_toml,
-                "quick": bool(quick and options is None), "workers": n_workers,
-                "options": opts.to_dict(), "files": files, "timings": timings, "notes": notes,
-                "summary": summary, "report": "report.html"}
-    save_json(_jsonable(manifest), out / "run.json")
-    say("report: building")
-    # from the saved files (the provenance lists them); every figure also as PNG + NPZ
-    rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
-                       figure_dir=out / "figures")
+    # 6. manifest and report (the examples drawn on a worker meanwhile)
+    try:
+        t0 = time.perf_counter()
+        summary = run_summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples)
+        manifest = {"format": RUN_FORMAT, "format_version": 1, "gearbif_version": __version__,
+                    "created": created, "command_line": cmd, "case": case.name,
+                    "case_toml": case_toml, "quick": bool(quick and options is None),
+                    "workers": n_workers, "options": opts.to_dict(), "files": files,
+                    "timings": timings, "notes": notes, "summary": summary,
+                    "report": "report.html"}
+        save_json(_jsonable(manifest), out / "run.json")
+        say("report: building")
+        from .plotting.report import build_report, publish   # (matplotlib: not before the pool)
+
+        # from the saved files (the provenance lists them); every figure also as PNG + NPZ
+        rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
+                           figure_dir=out / "figures",
+                           executor=None if pool is None else pool.executor)
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+        raise
+    if pool is not None:
+        pool.close()
     files["report"] = "report.html"
     files["figures"] = sorted(Path(p).relative_to(out).as_posix() for p in rep.figure_files)
     stage("report", t0)
@@ -484,6 +541,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
         # a failed record is kept with its status (the report says it failed)
         save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
         entry = {"file": rel, "verdict": verdict, "seconds": res["seconds"],
+                 "computed_again": res["computed_again"],
                  "selected_from": {"point": r["origin"], "verdict": list(r["key"])}}
         files["examples"].append(entry)
         examples.append({**entry, "simulation": sim})
@@ -491,102 +549,7 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
     return examples, branch
 
 
-def verdict_digest(points) -> dict:
-    """Counts per verdict label, every undetermined / not settled point with its reason,
-    and the coexisting attractors, of sweep or map point records (``run.json``)."""
-    from .sweeps.verdicts import coexisting_attractors, verdict_label
-
-    counts, unresolved = {}, []
-    for p in points:
-        v = p.get("verdict")
-        label = "failed" if p.get("status") != "ok" or v is None else verdict_label(v)
-        counts[label] = counts.get(label, 0) + 1
-        if v is not None and p.get("status") == "ok" and v["regime"] in ("undetermined",
-                                                                          "not_settled"):
-            unresolved.append({"mesh_frequency_hz": p["mesh_frequency_hz"], "torque": p["torque"],
-                               "direction": p["direction"], "regime": v["regime"],
-                               "reason": (v.get("reasons") or [""])[-1],
-                               "evidence_periods": (v.get("budget") or {}).get("evidence_periods")})
-    return {"counts": counts, "unresolved": unresolved,
-            "coexisting_attractors": coexisting_attractors(points)}
-
-
-def _summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples) -> dict:
-    s = {"case": case.name, "modes_hz": [round(g.frequency_hz, 2) for g in modal.groups],
-         "band_hz": [lo, hi], "sweep_points": len(sweep.values), "sweep_status": sweep.status,
-         "primary_resonance_hz": peak,
-         "max_rms": max((float(np.nanmax(b.rms)) for b in sweep.branches), default=None),
-         # each band with where the sweeps jump: (last grid value before, first after) [Hz]
-         "hysteresis": [{"differ_hz": [b["lo"], b["hi"]], "up_jump_hz": b["up_jump"],
-                         "down_jump_hz": b["down_jump"]} for b in sweep.hysteresis_bands()],
-         "sweep_verdicts": verdict_digest(sweep.points())}
-    if map_result is not None:
-        s["map"] = {"status": map_result.status, "points": len(map_result.points),
-                    **verdict_digest(map_result.points)}
-    if branch is not None:
-        br = branch[0]
-        kinds = {}
-        for sp in br.special_points:
-            kinds[sp.kind] = kinds.get(sp.kind, 0) + 1
-        s["continuation"] = {"points": len(br.rms), "status": br.status,
-                             "stop_reason": br.stop_reason, "special_points": kinds}
-    s["examples"] = [{"mesh_frequency_hz": e["simulation"].mesh_frequency_hz,
-                      "regime": e["verdict"]["regime"], "period": e["verdict"]["period"],
-                      "symmetry": e["verdict"]["symmetry"], "rule": e["verdict"]["rule"],
-                      "lyapunov_per_period": (e["verdict"]["lyapunov"] or {}).get("per_period"),
-                      "seconds": e["seconds"]} for e in examples]
-    return _jsonable(s)
-
-
 def _jsonable(value):
-    from .plotting.report import jsonable
+    from .sweeps.fields import jsonable   # (the report's JSON hygiene; no matplotlib)
 
     return jsonable(value)
-
-
-def _jump_text(h: dict) -> str:
-    """"up sweep jumps near 8250 Hz, down sweep near 7750 Hz" of a run summary's band."""
-    def at(j):
-        return "beyond the sweep" if j is None else f"near {0.5 * (j[0] + j[1]):g} Hz"
-    return f"up sweep jumps {at(h['up_jump_hz'])}, down sweep {at(h['down_jump_hz'])}"
-
-
-def format_summary(result: RunResult) -> str:
-    """The short text summary ``gearbif run`` prints."""
-    s, t = result.summary, result.timings
-    lines = [f"gearbif run {s['case']}: {t.get('total', 0):.0f} s "
-             f"(sweep {t.get('sweep', 0):.0f} s, map/continuation/examples "
-             f"{t.get('map_continuation_examples', 0):.0f} s, report {t.get('report', 0):.0f} s)",
-             "  modes [Hz]: " + ", ".join(f"{f:.0f}" for f in s["modes_hz"][:8])]
-    if s.get("max_rms") is not None:
-        lines.append(f"  sweep {s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['sweep_points']} points "
-                     f"up/down: max RMS sun.u {s['max_rms'] * 1e6:.3g} µm near {s['primary_resonance_hz']:g} Hz"
-                     + "".join(f"; hysteresis: {_jump_text(h)}" for h in s["hysteresis"]))
-    for name, d in (("sweep verdicts", s.get("sweep_verdicts")), ("map", s.get("map"))):
-        if d is None:
-            continue
-        lines.append(f"  {name} ({sum(d['counts'].values())} points): "
-                     + ", ".join(f"{k} {v}" for k, v in sorted(d["counts"].items())))
-        for u in d["unresolved"]:
-            lines.append(f"    {u['regime']} at {u['mesh_frequency_hz']:g} Hz, T = {u['torque']:g} "
-                         f"N m ({u['direction']}): {u['reason']}")
-        for c in d["coexisting_attractors"]:
-            lines.append(f"    {'coexisting attractors' if c['coexisting'] else 'up/down disagree'}"
-                         f" at {c['mesh_frequency_hz']:g} Hz, T = {c['torque']:g} N m: "
-                         + "; ".join(f"{'/'.join(a['directions'])} {a['label']}"
-                                     for a in c["attractors"]))
-    if "continuation" in s:
-        c = s["continuation"]
-        lines.append(f"  continuation: {c['points']} points, " +
-                     (", ".join(f"{v} {k}" for k, v in c["special_points"].items()) or "no special points")
-                     + f" ({c['stop_reason']})")
-    for e in s["examples"]:
-        lam = e["lyapunov_per_period"]
-        reg = f"period {e['period']}" if e["regime"] == "periodic" else e["regime"]
-        sym = "" if e["symmetry"] in (None, "not applicable") else f", {e['symmetry']}"
-        lines.append(f"  example {e['mesh_frequency_hz']:g} Hz: {reg}{sym} (rule {e['rule']}"
-                     + ("" if lam is None else f", lambda1 T_m = {lam:.3g}") + ")")
-    for n in result.notes:
-        lines.append(f"  note: {n}")
-    lines.append(f"report: {result.report}")
-    return "\n".join(lines)
