@@ -332,6 +332,11 @@ def _case_sections(case, acc: _Inputs, doc: dict) -> list:
         modes.blocks.append(rs.Para(f"No modes: the case cannot be assembled ({exc}).", note=True))
         return [sec, modes], None
     doc["modes"] = model.modal.to_dict()
+    if model.condensation is not None:
+        doc["condensation"] = model.condensation.to_dict()
+        sec.blocks.append(rs.Para("Every result below is of the condensed model: "
+                                  + model.condensation.summary() + " (the table gives the "
+                                  "full model's modes)."))
     modes.blocks.append(rs.modes_table(model.modal))
     try:
         modes.blocks.append(rs.modes_figure(model.modal, case))
