@@ -24,17 +24,21 @@ def register(subparsers) -> None:
                     "sun.u over the band of the lowest modes; a small speed x torque map; "
                     "continuation of the primary resonance; classification of one point per "
                     "distinct regime; everything saved with provenance and summarised in "
-                    "DIR/report.html. Measured with --quick on an idle 2-core machine: 93 s "
-                    "once the numba kernels are compiled, 170 s for the first run of a fresh "
-                    "install (which compiles and caches the kernels), several times longer "
-                    "on a loaded machine; without --quick the grids are finer and the run "
-                    "takes several times longer.")
+                    "DIR/report.html. Sweep, map, continuation and examples share one pool "
+                    "of worker processes. With --quick, once the numba kernels are compiled, "
+                    "the run computes about 110-130 CPU seconds: measured 94-113 s of wall "
+                    "time on a 2-core machine shared with other jobs, about a minute expected "
+                    "with both cores free; the first run of a fresh install also compiles and "
+                    "caches the "
+                    "kernels (about 80 s more). Without --quick the grids are finer and the "
+                    "run takes several times longer.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: gearbif-run-<case name>)")
     parser.add_argument("--quick", action="store_true",
-                        help="coarser grids and shorter records (a first look: about 1.5 minutes "
-                             "on 2 cores once the kernels are compiled)")
+                        help="coarser grids and shorter records (a first look: about two "
+                             "minutes of CPU, 1.5-2 minutes on 2 shared cores once the kernels "
+                             "are compiled)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="processes computing at once (default: the cores available; 1: in "
                              "this process)")
