@@ -1,9 +1,11 @@
-"""The cached gear entry points: loaded from disk by a new process, keyed on every kernel source.
+"""The cached gear kernels: loaded from disk by a new process, keyed on every kernel source.
 
-numba keys a cached function on its own bytecode and file; the gear entry points
-inline the integrator and the vector field from other files, so their key must
-also carry the hash of every kernel source (:mod:`gearbif.kernels.caching`), or
-an edit of ``gear_rhs`` would leave the cached flow running the old field.
+numba keys a cached function on its own bytecode and file; the integrator calls
+helpers and the vector field from other files, so the key must also carry the
+hash of every kernel source (:mod:`gearbif.kernels.caching`), or an edit of
+``gear_rhs`` would leave the cached flow running the old field. The integrator
+is cached for the gear's callables passed as function pointers; specialisations
+for callables passed as dispatchers (inlined) are compiled but never cached.
 """
 
 from __future__ import annotations
@@ -14,28 +16,54 @@ import subprocess
 import sys
 
 import numpy as np
+from numba import njit
 
 from gearbif.integrate.flow import default_atol, gear_flow, static_deflection
-from gearbif.kernels import caching
+from gearbif.integrate.generic import ode_flow
+from gearbif.kernels import caching, rk
 from gearbif.kernels import gear as gk
-from gearbif.kernels.gear_integrate import benettin_qr_gear, integrate_gear
+from gearbif.kernels.lyapunov import benettin_qr
+
+
+def _pointer_signature():
+    """The signature of the integrator compiled for the gear (function-pointer callables)."""
+    sigs = [s for s in rk.integrate.signatures if not caching.takes_dispatchers(s)]
+    assert sigs, "the gear flow did not compile the function-pointer integrator"
+    return sigs[0]
 
 
 def test_entry_points_are_keyed_on_the_kernel_sources():
-    assert caching.cache_key_is_extended(integrate_gear)
-    assert caching.cache_key_is_extended(benettin_qr_gear)
+    assert caching.cache_key_is_extended(rk.integrate)
+    assert caching.cache_key_is_extended(benettin_qr)
     assert len(caching.KERNEL_SOURCE_HASH) == 64
 
 
 def test_the_cache_key_changes_with_the_kernel_sources(rot_model, monkeypatch):
     args = rot_model.args(1800.0, rot_model.case.sun_torque)
     gear_flow(rot_model, args, rot_model.equilibrium_state(), 0.0, 0.01, rtol=1e-8, atol=1e-14)
-    sig = integrate_gear.signatures[0]
-    codegen = integrate_gear.targetctx.codegen()
-    key = integrate_gear._cache._index_key(sig, codegen)
+    sig = _pointer_signature()
+    codegen = rk.integrate.targetctx.codegen()
+    key = rk.integrate._cache._index_key(sig, codegen)
     assert key[-1] == caching.KERNEL_SOURCE_HASH
     monkeypatch.setattr(caching, "KERNEL_SOURCE_HASH", "0" * 64)
-    assert integrate_gear._cache._index_key(sig, codegen) != key
+    assert rk.integrate._cache._index_key(sig, codegen) != key
+
+
+@njit
+def _decay(t, y, mode, args, out):
+    out[0] = -args[0] * y[0]
+
+
+def test_dispatcher_specialisations_are_compiled_but_not_cached():
+    """A system passed as dispatchers runs (inlined) and leaves the cache as it was."""
+    r = ode_flow(_decay, np.array([2.0]), np.array([1.0]), 0.0, 1.0, rtol=1e-10, atol=1e-12)
+    assert r.ok and abs(r.y_end[0] - np.exp(-2.0)) < 1e-8
+    sigs = [s for s in rk.integrate.signatures if caching.takes_dispatchers(s)]
+    assert sigs
+    for sig in sigs:
+        assert rk.integrate._cache.load_overload(sig, rk.integrate.targetctx) is None
+    assert not any(caching.takes_dispatchers(k[0]) for k in rk.integrate._cache._cache_file
+                   ._load_index())
 
 
 def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
@@ -44,18 +72,18 @@ def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
     code = (
         "import json, gearbif\n"
         "from gearbif.integrate.flow import gear_flow\n"
-        "from gearbif.kernels.gear_integrate import integrate_gear\n"
+        "from gearbif.kernels import gear, rk\n"
         "m = gearbif.build_model(gearbif.load_case('masoumi2015-rotational'))\n"
         "a = m.args(1800.0, m.case.sun_torque)\n"
         "r = gear_flow(m, a, m.equilibrium_state(), 0.0, 0.01, rtol=1e-8, atol=1e-14)\n"
-        "s = integrate_gear.stats\n"
-        "print(json.dumps({'ok': bool(r.ok), 'hits': sum(s.cache_hits.values()),"
-        " 'misses': sum(s.cache_misses.values())}))\n")
+        "s = [rk.integrate.stats, gear.gear_rhs.stats, gear.gear_events.stats]\n"
+        "print(json.dumps({'ok': bool(r.ok), 'hits': [sum(x.cache_hits.values()) for x in s],"
+        " 'misses': [sum(x.cache_misses.values()) for x in s]}))\n")
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600, env=env, check=True)
     rec = json.loads(out.stdout.strip().splitlines()[-1])
-    assert rec == {"ok": True, "hits": 1, "misses": 0}, out.stderr[-2000:]
+    assert rec == {"ok": True, "hits": [1, 1, 1], "misses": [0, 0, 0]}, out.stderr[-2000:]
 
 
 def test_one_cached_flow_step_follows_the_current_vector_field(rot_model):

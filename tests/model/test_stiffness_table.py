@@ -225,8 +225,8 @@ def test_model_at_a_torque_matches_a_model_built_there():
         wrong = static_equilibrium(model.lin, T).q   # stiffness of the case torque
         elastic = model.lin.w @ there.equilibrium.q - 0.3e-3   # static mesh deflections D - b
         assert np.max(np.abs(model.lin.w @ wrong - 0.3e-3 - elastic)) > 1e-2 * np.max(elastic)
-        assert model.args(2000.0, T)[0] is arrays   # cached
-    assert model.args(2000.0, 1130.0)[0] is model.arrays
+        assert model.args(2000.0, T)[0].arrays is arrays.arrays   # cached
+    assert model.args(2000.0, 1130.0)[0].arrays is model.arrays
     lowest = model.at_torque(300.0).modal.frequencies_hz[0]
     assert lowest < model.modal.frequencies_hz[0]   # softer at low load
 
@@ -235,6 +235,6 @@ def test_no_table_no_change():
     model = build_model(load_case("masoumi2015-translational"))
     assert not model.torque_dependent
     for T in (0.0, 300.0, 5000.0):
-        assert model.args(1000.0, T)[0] is model.arrays
+        assert model.args(1000.0, T)[0].arrays is model.arrays
         assert model.at_torque(T).lin is model.lin
     assert not model._torque_cache

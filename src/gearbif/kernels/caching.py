@@ -12,12 +12,21 @@ The key is extended through numba's cache class (``FunctionCache._index_key``);
 :func:`cache_key_is_extended` says whether that succeeded for a dispatcher, and
 the tests check it, so that a numba version with a different cache layout is
 noticed instead of silently running stale code.
+
+A cached kernel may take callables. Compiled for *function-pointer* types
+(numba first-class functions, :func:`function_pointer`), such a specialisation
+is cached like any other: the callables' code is not part of it, only their
+signatures. Compiled for *dispatcher* types (a jitted function passed as such,
+inlined into the kernel), it is not cached: numba would key the cache on
+dispatcher objects that a new process does not share (every lookup misses) and
+pickle them into the index, which fails once one no longer exists.
 """
 
 import hashlib
 from pathlib import Path
 
-from numba import njit
+from numba import njit, types
+from numba.core import sigutils
 from numba.core.caching import FunctionCache
 
 _HERE = Path(__file__).resolve().parent
@@ -35,11 +44,36 @@ def _kernel_source_hash() -> str:
 KERNEL_SOURCE_HASH = _kernel_source_hash()
 
 
+def _has_dispatcher(typ) -> bool:
+    """True when a numba type is, or (in a tuple) holds, a dispatcher type."""
+    if isinstance(typ, types.Dispatcher):
+        return True
+    return isinstance(typ, types.BaseTuple) and any(_has_dispatcher(t) for t in typ.types)
+
+
+def takes_dispatchers(sig) -> bool:
+    """True when a signature (argument types, or a Signature) has a dispatcher argument."""
+    args, _ = sigutils.normalize_signature(sig)
+    return any(_has_dispatcher(t) for t in args)
+
+
 class _SourceHashedCache(FunctionCache):
-    """numba's function cache with the kernel-source hash in every index key."""
+    """numba's function cache with the kernel-source hash in every index key.
+
+    Signatures with dispatcher types are neither looked up nor saved (module docstring).
+    """
 
     def _index_key(self, sig, codegen):
         return super()._index_key(sig, codegen) + (KERNEL_SOURCE_HASH,)
+
+    def load_overload(self, sig, target_context):
+        if takes_dispatchers(sig):
+            return None
+        return super().load_overload(sig, target_context)
+
+    def save_overload(self, sig, data):
+        if not takes_dispatchers(sig):
+            super().save_overload(sig, data)
 
 
 def cached_kernel(fn):

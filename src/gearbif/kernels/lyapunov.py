@@ -30,11 +30,12 @@ specialisation.
 
 import numpy as np
 
-from .codes import STATUS_NONFINITE, STATUS_OK, template
+from .caching import cached_kernel
+from .codes import STATUS_NONFINITE, STATUS_OK
 from .rk import integrate
 
 
-@template
+@cached_kernel
 def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
                 t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
                 y_end, log_r, history, y_chunks, counters):
@@ -89,33 +90,36 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     ev_s = np.empty(0, dtype=np.int64)
     no_term = np.zeros(nev, dtype=np.bool_)
     y = y0.copy()
-    t = t0
-    if transient > 0.0:
-        V0 = np.empty((n, 0))
-        t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t0 + transient, y, mode, V0, ctrl,
-            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
-        y[:] = y_new
-        if status < 0:
-            y_end[:] = y
-            return t_end, status, -1
-        t = t0 + transient
-    t_first = t
     V = np.empty((n, m))
     V[:, :] = Q
+    V_transient = np.empty((n, 0))
+    # chunk -1 is the transient (state only); one call site of the integrator, so that
+    # the cached specialisations compile (or inline) it once
+    first = -1 if transient > 0.0 else 0
+    t = t0
+    t_first = t0 + transient if transient > 0.0 else t0
     acc = np.zeros(m)
     t_start = t_first
-    for c in range(n_chunks):
-        t1 = t_first + (c + 1) * chunk
+    for c in range(first, n_chunks):
+        if c < 0:
+            t1 = t_first
+            Vc = V_transient
+        else:
+            t1 = t_first + (c + 1) * chunk
+            Vc = V
         t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, V, ctrl,
+            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, Vc, ctrl,
             t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
         y[:] = y_new
         if status < 0:
             y_end[:] = y
+            if c < 0:
+                return t_end, status, -1
             Q[:, :] = V
             return t_end, status, c
         t = t1
+        if c < 0:
+            continue
         if y_chunks.shape[0] > 0:
             y_chunks[c, :] = y
         for i in range(n):

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from . import dop853, dp5
+from .caching import cached_kernel
 from .codes import (C_NDIP, C_NEVAL_EVENTS, C_NEVENT, C_NFEV, C_NGRAZE, C_NJVP, C_NREJECT,
                     C_NSTEP, METHOD_CODES, METHOD_DOP853, METHOD_DP5, N_COUNTERS,
                     STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_MAX_STEPS, STATUS_NONFINITE,
@@ -108,7 +109,7 @@ def _escaped(y, bound):
     return False
 
 
-@template
+@cached_kernel
 def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V, ctrl,
               t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t, ev_index, ev_sign,
               counters):

@@ -197,14 +197,19 @@ class GearModel:
     def args(self, mesh_frequency_hz: float, torque: float | None = None):
         """``(arrays, par, work)`` tuple for the kernels (a fresh scratch buffer each call).
 
+        ``arrays`` is the kernels' record of the :data:`GearArrays`
+        (:func:`gearbif.kernels.gear_struct.gear_struct`: one pointer per kernel
+        call instead of twenty arrays; its attributes read as the named tuple's).
         With a load-dependent stiffness the arrays hold the stiffness and the
         damping at ``torque`` (same reference state q_ref); see :meth:`at_torque`.
         """
+        from ..kernels.gear_struct import GearArgs, gear_struct   # numba: once kernels run
+
         par = self.par(mesh_frequency_hz, torque)
         arrays = self.at_torque(par[1]).arrays if self.torque_dependent else self.arrays
         nh = max(arrays.kc.shape[1], arrays.ec.shape[1], 1)
         # harmonics, then one row of a Jacobian product on up to 2n + 1 columns
-        return (arrays, par, np.zeros(2 * nh + 2 * self.n + 1))
+        return GearArgs(gear_struct(arrays), par, np.zeros(2 * nh + 2 * self.n + 1))
 
     def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
                         name: str = "initial_state") -> np.ndarray:
