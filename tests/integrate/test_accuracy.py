@@ -27,7 +27,7 @@ from gearbif.integrate.generic import ode_flow
 from gearbif.integrate.scipy_path import run_scipy, scipy_events
 from gearbif.integrate.simulate import as_model
 from gearbif.kernels import gear as gk
-from gearbif.kernels import rk
+from gearbif.kernels import pairs, rk
 from gearbif.kernels.noop import no_event_grad, no_events, no_jvp, no_on_event
 from gearbif.model.gear_model import build_model
 
@@ -91,7 +91,8 @@ def _integrate_fixed(rhs, args, y0, t1, h):
         rhs, no_jvp, no_events, no_event_grad, no_on_event, args, 0.0, t1, y0,
         np.zeros(1, np.int64), np.empty((n, 0)),
         rk.step_control("dp5", 1.0, 1e6, n, h0=h, hmax=h, max_steps=10**7), np.empty(0), np.empty((0, n)), np.empty((0, 1), np.int64), np.zeros(0, np.int64),
-        np.zeros(0, np.bool_), np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64), cnt)
+        np.zeros(0, np.bool_), np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64), cnt,
+        pairs.BOTH)
     assert status == rk.STATUS_OK
     assert cnt[rk.C_NREJECT] == 0
     return y_end
@@ -146,7 +147,7 @@ def test_event_location_against_closed_form_crossings():
         deadzone_rhs, no_jvp, deadzone_events, deadzone_grad, deadzone_on_event, args,
         0.0, t_end, np.array([b + A, 0.0]), mode, np.empty((2, 0)),
         rk.step_control("dp5", 1e-12, 1e-14, 2, max_steps=10**7), np.empty(0), np.empty((0, 2)), np.empty((0, 1), np.int64),
-        np.zeros(2, np.int64), np.zeros(2, np.bool_), ev_t, ev_i, ev_s, cnt)
+        np.zeros(2, np.int64), np.zeros(2, np.bool_), ev_t, ev_i, ev_s, cnt, pairs.BOTH)
     assert status == rk.STATUS_OK
     assert n_log == exact.size
     np.testing.assert_array_equal(ev_i[:n_log], idx_exact)

@@ -20,7 +20,7 @@ from scipy.optimize import brentq
 from gearbif.integrate import default_atol, gear_flow, simulate
 from gearbif.integrate.generic import ode_flow
 from gearbif.integrate.simulate import as_model
-from gearbif.kernels import dop853, rk
+from gearbif.kernels import dop853, pairs, rk
 from gearbif.kernels.noop import no_jvp, no_on_event
 from gearbif.model.gear_model import build_model
 
@@ -137,7 +137,7 @@ def test_event_location_against_closed_form_crossings():
             0.0, t_end, np.array([1.0, 0.0]), np.zeros(1, np.int64), np.empty((2, 0)),
             rk.step_control("dop853", 1e-12, 1e-14, 2, max_steps=10**7), np.empty(0),
             np.empty((0, 2)), np.empty((0, 1), np.int64), np.full(1, direction, np.int64),
-            np.zeros(1, np.bool_), ev_t, ev_i, ev_s, cnt)
+            np.zeros(1, np.bool_), ev_t, ev_i, ev_s, cnt, pairs.BOTH)
         assert status == rk.STATUS_OK
         keep = sign_exact > 0 if direction else np.ones(exact.size, bool)
         assert n_log == keep.sum()

@@ -26,7 +26,7 @@ import numpy as np
 from ..integrate.flow import (STATUS_TEXT, default_atol, divergence_bound, gear_flow,
                               initial_mode, static_deflection)
 from ..integrate.generic import ode_flow
-from ..kernels import codes
+from ..kernels import codes, pairs
 from ..kernels.codes import step_control
 from ..kernels.gear_integrate import benettin_qr_gear
 from ..kernels.lyapunov import benettin_qr
@@ -291,7 +291,8 @@ class ForcedSystemDynamics(ForcedDynamics):
             t_end, code, done = benettin_qr(
                 self.rhs, self.jvp, no_events, no_event_grad, no_on_event, self.args,
                 float(self.t), 0.0, self.state, self.mode, self.tangent, T, periods, 0,
-                self.ctrl, np.zeros(0, dtype=np.int64), end, log_r, hist, y_chunks, cnt)
+                self.ctrl, np.zeros(0, dtype=np.int64), end, log_r, hist, y_chunks, cnt,
+                pairs.BOTH)
             ok, done, states, growth, message = self._tangent_block(code, done, log_r, y_chunks)
         else:
             t_out = self.t + T * np.arange(1, periods + 1, dtype=float)

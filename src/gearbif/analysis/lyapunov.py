@@ -62,6 +62,7 @@ from ..integrate.flow import (STATUS_TEXT, check_method, default_atol, divergenc
 from ..integrate.simulate import as_model, initial_kernel_state
 from ..kernels import codes as rk
 from ..kernels import gear as gk
+from ..kernels import pairs
 from ..kernels.codes import step_control
 from ..kernels.gear_integrate import benettin_qr_gear
 from ..kernels.lyapunov import benettin_qr
@@ -226,6 +227,11 @@ def _check_common(n, m, n_chunks, chunk, discard, transient):
         raise CaseError(f"lyapunov.transient: must be a non-negative number, got {transient}")
 
 
+def _benettin_both_pairs(*arguments):
+    """:func:`benettin_qr` for dispatcher callables (the pair chosen at run time)."""
+    return benettin_qr(*arguments, pairs.BOTH)
+
+
 def _run(kernel, head, y0, t0, transient, mode, Q, chunk, n_chunks, discard, ctrl, ev_dir,
          time_scale, time_unit, forcing_period, n_batches, cnt, wall):
     """Call a Benettin kernel (``kernel(*head, t0, transient, ...)``) and wrap the result."""
@@ -310,7 +316,7 @@ def lyapunov_spectrum(system: JitSystem, y0, args, *, m: int | None = None, t0: 
         raise CaseError(f"lyapunov.event_direction: expected {nev} values, got {ev_dir.shape}")
     head = (system.rhs, system.jvp, events, event_grad, on_event, args)
     ctrl = step_control(method, rtol, atol, n, max_steps=max_steps, var_error=var_error)
-    return _run(benettin_qr, head, y0, t0, transient, mode, Q, chunk, int(n_chunks),
+    return _run(_benettin_both_pairs, head, y0, t0, transient, mode, Q, chunk, int(n_chunks),
                 int(discard_chunks), ctrl, ev_dir, time_scale, time_unit, forcing_period,
                 n_batches, cnt, wall)
 

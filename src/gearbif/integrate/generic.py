@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kernels import codes as rk
+from ..kernels import pairs
 from ..kernels.codes import step_control
 from ..kernels.rk import integrate
 from ..kernels.noop import no_event_grad, no_events, no_jvp, no_on_event
@@ -83,6 +84,6 @@ def ode_flow(rhs, args, y0, t0, t1, *, jvp=None, V0=None, rtol=1e-10, atol=1e-12
     t_end, y_end, status, n_log = integrate(
         rhs, jvp if with_var else no_jvp, events or no_events, event_grad or no_event_grad,
         on_event or no_on_event, args, float(t0), float(t1), y0, mode, V, ctrl, t_out, y_out,
-        mode_out, ev_dir, ev_term, ev_t, ev_i, ev_s, cnt)
+        mode_out, ev_dir, ev_term, ev_t, ev_i, ev_s, cnt, pairs.BOTH)
     return OdeFlowResult(t_end, y_end, V if with_var else None, y_out, mode, status, cnt,
                          ev_t[:n_log].copy(), ev_i[:n_log].copy(), ev_s[:n_log].copy())

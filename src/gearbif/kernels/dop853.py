@@ -20,6 +20,10 @@ The coefficients are scipy's published tables
 (``scipy.integrate._ivp.dop853_coefficients``), frozen by numba as constants.
 That table module needs only numpy; it is loaded by itself, because importing
 the package ``scipy.integrate`` costs about a second at every start.
+
+:func:`step`, :func:`error_norm` and :func:`dense_coeffs` have the signatures of
+the pair interface of :func:`gearbif.kernels.rk.integrate` (``pair``, see
+:mod:`gearbif.kernels.dp5`).
 """
 
 import importlib.util
@@ -27,10 +31,10 @@ import os
 import sys
 
 import numpy as np
-from numba import njit
 
-from .codes import C_NFEV, internal
-from .stages import combo, scaled_error_sumsq
+from .caching import cached_kernel
+from .codes import C_NFEV
+from .stages import combo, explicit_step, scaled_error_sumsq
 
 
 
@@ -64,10 +68,19 @@ _E3 = np.ascontiguousarray(_dc.E3, dtype=np.float64)        # (13,)
 _E5 = np.ascontiguousarray(_dc.E5, dtype=np.float64)        # (13,)
 _D = np.ascontiguousarray(_dc.D, dtype=np.float64)          # (4, 16)
 assert _A.shape == (16, 16) and _D.shape == (4, 16) and _E5.shape == (13,)
+assert _B.shape == (FSAL,)          # explicit_step combines len(B) = FSAL stages
 
 
-@njit(cache=True)
-def error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
+@cached_kernel
+def step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
+         counters):
+    """One step (:func:`gearbif.kernels.stages.explicit_step` with this tableau)."""
+    explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
+                  counters, _A, _B, _C)
+
+
+@cached_kernel
+def error_norm(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     """The combined 5th/3rd-order error norm of the state (and of V with ``with_var_error``)."""
     s5, count = scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, _E5, rtol, atol)
     s3, _ = scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, _E3, rtol, atol)
@@ -76,8 +89,8 @@ def error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     return abs(h) * s5 / np.sqrt((s5 + 0.01 * s3) * count)
 
 
-@internal
-def dense_coeffs(rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters):
+@cached_kernel
+def dense_coeffs(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters):
     """Three extra stages, then the order-7 polynomial: F[0] = y, F[1..7] (dop853.f's rcont)."""
     n = y.shape[0]
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):

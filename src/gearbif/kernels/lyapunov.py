@@ -22,10 +22,9 @@ log R^{(c)}_{jj}`` (per-chunk increments, for error estimates) and ``history[c, 
 m = n the sum of the increments is ``log |det Phi|``: the integral of tr J plus
 the log-determinants of the saltation matrices (the trace identity).
 
-:func:`benettin_qr` takes the system's callables as arguments and is therefore
-not cached (see :data:`gearbif.kernels.codes.template`);
-:func:`gearbif.kernels.gear_integrate.benettin_qr_gear` is the cached gear
-specialisation.
+:func:`benettin_qr` takes the system's callables as arguments: it is cached when
+they are function pointers (:func:`gearbif.kernels.gear_integrate.benettin_qr_gear`),
+compiled per process when they are dispatchers (:mod:`gearbif.kernels.caching`).
 """
 
 import numpy as np
@@ -38,7 +37,7 @@ from .rk import integrate
 @cached_kernel
 def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
                 t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
-                y_end, log_r, history, y_chunks, counters):
+                y_end, log_r, history, y_chunks, counters, pair):
     """Integrate state and tangent vectors over ``n_chunks`` chunks with QR re-orthonormalisation.
 
     Parameters
@@ -70,6 +69,7 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         forced system with chunk = one forcing period: the stroboscopic samples of
         the same trajectory); a (0, n) array records nothing.
     counters : (N_COUNTERS,) int64 cost counters (accumulated).
+    pair : the Runge-Kutta pair, as for :func:`gearbif.kernels.rk.integrate`.
 
     Returns
     -------
@@ -109,7 +109,7 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
             Vc = V
         t_end, y_new, status, _ = integrate(
             rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, Vc, ctrl,
-            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
+            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters, pair)
         y[:] = y_new
         if status < 0:
             y_end[:] = y

@@ -44,16 +44,16 @@ call then ends with ``STATUS_DIVERGED`` at the last state within the bound.
 import numpy as np
 from numba import njit
 
-from . import dop853, dp5
+from . import dop853, pairs
 from .caching import cached_kernel
 from .codes import (C_NDIP, C_NEVAL_EVENTS, C_NEVENT, C_NFEV, C_NGRAZE, C_NJVP, C_NREJECT,
                     C_NSTEP, METHOD_CODES, METHOD_DOP853, METHOD_DP5, N_COUNTERS,
                     STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_MAX_STEPS, STATUS_NONFINITE,
                     STATUS_OK, STATUS_STEP_TOO_SMALL, STATUS_TERMINAL_EVENT, StepControl,
-                    internal, step_control, template)
+                    step_control, template)
 from .events import (RATE_EPS, apply_saltation, cubic_min, dip_suspected, event_rates,
                      event_tolerance, first_root, interior_minimum, locate_root, return_root)
-from .stages import copy_into, copy_matrix, dense_eval, explicit_step
+from .stages import copy_into, copy_matrix, dense_eval
 
 __all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS", "METHOD_CODES",
            "METHOD_DP5", "METHOD_DOP853", "STATUS_OK", "STATUS_TERMINAL_EVENT",
@@ -63,40 +63,6 @@ __all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS",
 
 MAX_STAGES = dop853.N_STAGES_EXTENDED
 MAX_DENSE_ROWS = dop853.DENSE_ROWS
-
-
-@njit(cache=True)
-def method_constants(method):
-    """(FSAL stage, dense rows, order, smallest and largest step factor) of a METHOD_* code."""
-    if method == METHOD_DP5:
-        return dp5.FSAL, dp5.DENSE_ROWS, dp5.ORDER, 0.2, 10.0
-    return dop853.FSAL, dop853.DENSE_ROWS, dop853.ORDER, 1.0 / 3.0, 6.0
-
-
-@internal
-def _step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
-          counters):
-    if method == METHOD_DP5:
-        explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
-                      counters, dp5._A, dp5._B, dp5._C, dp5.FSAL)
-    else:
-        explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
-                      counters, dop853._A, dop853._B, dop853._C, dop853.FSAL)
-
-
-@njit(cache=True)
-def _error(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
-    if method == METHOD_DP5:
-        return dp5.error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol)
-    return dop853.error_norm(h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol)
-
-
-@internal
-def _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters):
-    if method == METHOD_DP5:
-        dp5.dense_coeffs(t, y, ynew, h, K, F)
-    else:
-        dop853.dense_coeffs(rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
 
 
 @njit(cache=True)
@@ -112,7 +78,7 @@ def _escaped(y, bound):
 @cached_kernel
 def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V, ctrl,
               t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t, ev_index, ev_sign,
-              counters):
+              counters, pair):
     """Integrate from t0 to t1 (t1 > t0) with events, output samples and modes.
 
     Parameters
@@ -131,12 +97,16 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
     ev_t, ev_index, ev_sign : preallocated event log (time, event, +-1 direction);
         capacity 0 logs nothing (no overflow status).
     counters : (N_COUNTERS,) int64 cost counters (accumulated).
+    pair : ``(step, error_norm, dense_coeffs)`` of the Runge-Kutta pair ``ctrl.method``
+        (:mod:`gearbif.kernels.pairs`): :data:`gearbif.kernels.pairs.BOTH` (the choice
+        made at run time) or one pair's functions, e.g. as function pointers.
 
     Returns
     -------
     t_end, y_end (n,), status (int), n_events_logged (int)
         Samples with ``t_out <= t_end`` are filled.
     """
+    step, error_norm, dense_coeffs = pair
     method = ctrl.method
     rtol = ctrl.rtol
     atol = ctrl.atol
@@ -146,7 +116,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
     with_var = m > 0
     with_var_error = with_var and ctrl.var_error
     nev = ev_direction.shape[0]
-    fsal, rows, order, fac_min, fac_max = method_constants(method)
+    fsal, rows, order, fac_min, fac_max = pairs.constants(method)
     alpha = 0.7 / order
     beta = 0.4 / order
     y = y0.copy()
@@ -239,9 +209,9 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
         if t + h >= t1 - eps_t:
             h = t1 - t
             last = True
-        _step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp,
+        step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp,
               Vnew, counters)
-        err = _error(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol)
+        err = error_norm(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol)
         if not np.isfinite(err):
             # non-finite stages: shrink hard, give up if hopeless
             h *= 0.1
@@ -282,7 +252,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                     if d != 0 and ((d > 0) != rising):
                         continue
                     if not have_dense:
-                        _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
+                        dense_coeffs(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
                         have_dense = True
                     if fired_last[i]:
                         # back across right after firing: the return crossing, located beyond
@@ -299,7 +269,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                     grazed[i] = False          # moving away from zero again: the graze is over
                 elif not grazed[i] and dip_suspected(g_old[i], g_new[i], r_old[i], r_new[i], h):
                     if not have_dense:
-                        _dense(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
+                        dense_coeffs(method, rhs, args, mode, t, y, ynew, h, K, ytmp, F, counters)
                         have_dense = True
                     sgn = 1.0 if g_old[i] > 0.0 else -1.0
                     guess, _ = cubic_min(sgn * g_old[i], sgn * g_new[i], sgn * r_old[i] * h,
@@ -339,7 +309,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             if fired >= 0:
                 # redo the step exactly to the first event
                 h_ev = max(theta_min * h, eps_t)
-                _step(method, rhs, jvp, args, t, y, mode, h_ev, K, V, KV, with_var, ytmp, ynew,
+                step(method, rhs, jvp, args, t, y, mode, h_ev, K, V, KV, with_var, ytmp, ynew,
                       Vtmp, Vnew, counters)
                 have_dense = False
                 h_taken = h_ev
@@ -353,7 +323,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
         # dense output samples in (t, t_new]
         if i_out < n_out and t_out[i_out] <= t_new:
             if not have_dense:
-                _dense(method, rhs, args, mode, t, y, ynew, h_taken, K, ytmp, F, counters)
+                dense_coeffs(method, rhs, args, mode, t, y, ynew, h_taken, K, ytmp, F, counters)
             while i_out < n_out and t_out[i_out] <= t_new:
                 th = min((t_out[i_out] - t) / h_taken, 1.0)
                 dense_eval(F, rows, th, ytmp)

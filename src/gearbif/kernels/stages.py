@@ -15,7 +15,7 @@ step and one scaled error sum serve both as well, given the pair's tableau.
 
 from numba import njit
 
-from .codes import C_NFEV, C_NJVP, internal
+from .codes import C_NFEV, C_NJVP, inlined, internal
 
 # reassociation lets LLVM vectorise the sums over stages (no NaN/inf assumptions)
 FAST = {"reassoc", "contract", "nsz"}
@@ -103,14 +103,17 @@ def dense_eval(F, rows, theta, out):
         out[i] = F[0, i] + theta * p
 
 
-@internal
+@inlined
 def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
-                  counters, A, B, C, fsal):
+                  counters, A, B, C):
     """One step of the explicit pair (A, B, C) from (t, y) with K[0] = f(t, y).
 
-    Fills K[1..fsal] (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew``
-    and, with the variational matrix (``with_var``), KV[1..fsal] and ``Vnew``.
+    With fsal = len(B) stages combined into the new state, fills K[1..fsal]
+    (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew`` and, with the
+    variational matrix (``with_var``), KV[1..fsal] and ``Vnew``. Inlined into
+    each pair's step function (its only caller), so that numba and LLVM compile it once there.
     """
+    fsal = B.shape[0]
     for s in range(1, fsal):
         combo(y, h, K, s, A[s], ytmp)
         ts = t + C[s] * h

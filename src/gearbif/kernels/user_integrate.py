@@ -13,7 +13,7 @@ through a function pointer costs a few nanoseconds more than an inlined one.
 
 from numba import typeof, types
 
-from . import rk
+from . import pairs, rk
 from .caching import cached_kernel
 from .codes import step_control
 
@@ -51,7 +51,7 @@ def integrate_user(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mod
     """:func:`gearbif.kernels.rk.integrate` with function-pointer callables (one compilation)."""
     return rk.integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V, ctrl,
                         t_out, y_out, mode_out, ev_direction, ev_terminal, ev_t, ev_index,
-                        ev_sign, counters)
+                        ev_sign, counters, (pairs.step, pairs.error_norm, pairs.dense_coeffs))
 
 
 def argument_types():
