@@ -30,6 +30,7 @@ from ..kernels import codes, pairs
 from ..kernels.codes import step_control
 from ..kernels.gear_integrate import benettin_qr_gear
 from ..kernels.lyapunov import benettin_qr
+from ..kernels.rk import integrate as rk_integrate
 from ..kernels.noop import no_event_grad, no_events, no_on_event
 from ..periodic.flowmap import OdeFlowMap
 from ..periodic.gear_orbits import gear_periodic_orbit
@@ -289,7 +290,7 @@ class ForcedSystemDynamics(ForcedDynamics):
         if tangent:
             end, log_r, hist, y_chunks = self._tangent_buffers(periods)
             t_end, code, done = benettin_qr(
-                self.rhs, self.jvp, no_events, no_event_grad, no_on_event, self.args,
+                rk_integrate, self.rhs, self.jvp, no_events, no_event_grad, no_on_event, self.args,
                 float(self.t), 0.0, self.state, self.mode, self.tangent, T, periods, 0,
                 self.ctrl, np.zeros(0, dtype=np.int64), end, log_r, hist, y_chunks, cnt,
                 pairs.BOTH)

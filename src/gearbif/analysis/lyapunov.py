@@ -66,6 +66,7 @@ from ..kernels import pairs
 from ..kernels.codes import step_control
 from ..kernels.gear_integrate import benettin_qr_gear
 from ..kernels.lyapunov import benettin_qr
+from ..kernels.rk import integrate as rk_integrate
 from ..kernels.noop import no_event_grad, no_events, no_on_event
 from ..model.case import CaseError
 from ..model.limits import check_rtol
@@ -229,7 +230,7 @@ def _check_common(n, m, n_chunks, chunk, discard, transient):
 
 def _benettin_both_pairs(*arguments):
     """:func:`benettin_qr` for dispatcher callables (the pair chosen at run time)."""
-    return benettin_qr(*arguments, pairs.BOTH)
+    return benettin_qr(rk_integrate, *arguments, pairs.BOTH)
 
 
 def _run(kernel, head, y0, t0, transient, mode, Q, chunk, n_chunks, discard, ctrl, ev_dir,

@@ -24,11 +24,6 @@ template = njit(cache=False)
 # level of the call tree that links it, seconds of a cold start for nothing.
 internal = njit(cache=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
-# Small templates with one caller are inlined into it by numba (before typing): no
-# library of their own whose code LLVM would optimise again in the caller's. Only
-# for small functions: numba copies the callee's IR per inlined call.
-inlined = njit(cache=False, inline="always")
-
 # status codes (negative: failure)
 STATUS_OK = 0
 STATUS_TERMINAL_EVENT = 1

@@ -20,6 +20,7 @@ Runs without variational equations get a Jacobian product that does nothing
 :func:`gearbif.kernels.gear.gear_jvp`.
 """
 
+import numpy as np
 from numba import typeof, types
 from numba.core.typing.typeof import typeof_impl
 
@@ -127,12 +128,35 @@ def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_d
                      counters, gear_pair(args, ctrl.method))
 
 
+def _integrator_pointer(system, args, y0, mode, ctrl, ev_direction, counters, pair):
+    """:func:`gearbif.kernels.rk.integrate` for the gear as a function pointer (compiled once).
+
+    Its argument types are those of :func:`integrate_gear`'s calls (the arrays that
+    :func:`gearbif.kernels.lyapunov.benettin_qr` allocates are of the same kinds).
+    """
+    n = y0.shape[0]
+    probe = (*system, args, 0.0, 0.0, np.empty(n), mode, np.empty((n, 0)), ctrl, np.empty(0),
+             np.empty((0, n)), np.empty((0, mode.shape[0]), dtype=np.int64), ev_direction,
+             np.zeros(ev_direction.shape[0], dtype=np.bool_), np.empty(0),
+             np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), counters, pair)
+    arg_types = tuple(typeof(x) for x in probe)
+
+    def make():
+        integrate.compile(arg_types)
+        return FunctionPointer(integrate, integrate.overloads[arg_types].signature)
+    return _pointers(("integrate", arg_types), make)
+
+
 def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
                      ev_direction, y_end, log_r, history, y_chunks, counters):
     """:func:`gearbif.kernels.lyapunov.benettin_qr` on the gear callables (cached once).
 
-    The same integrator and method as a simulation (``ctrl.method``).
+    The same integrator, compiled once for flows and this kernel, and the same
+    method as a simulation (``ctrl.method``).
     """
-    return benettin_qr(*gear_callables(args, True), args, t0, transient, y0, mode, Q, chunk,
-                       n_chunks, n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks,
-                       counters, gear_pair(args, ctrl.method))
+    system = gear_callables(args, True)
+    pair = gear_pair(args, ctrl.method)
+    integrator = _integrator_pointer(system, args, y0, mode, ctrl, ev_direction, counters, pair)
+    return benettin_qr(integrator, *system, args, t0, transient, y0, mode, Q, chunk, n_chunks,
+                       n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks, counters,
+                       pair)

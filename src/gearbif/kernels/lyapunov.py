@@ -22,26 +22,30 @@ log R^{(c)}_{jj}`` (per-chunk increments, for error estimates) and ``history[c, 
 m = n the sum of the increments is ``log |det Phi|``: the integral of tr J plus
 the log-determinants of the saltation matrices (the trace identity).
 
-:func:`benettin_qr` takes the system's callables as arguments: it is cached when
-they are function pointers (:func:`gearbif.kernels.gear_integrate.benettin_qr_gear`),
-compiled per process when they are dispatchers (:mod:`gearbif.kernels.caching`).
+:func:`benettin_qr` takes the integrator and the system's callables as arguments:
+it is cached when they are function pointers
+(:func:`gearbif.kernels.gear_integrate.benettin_qr_gear`), compiled per process
+when they are dispatchers (:mod:`gearbif.kernels.caching`).
 """
 
 import numpy as np
 
 from .caching import cached_kernel
 from .codes import STATUS_NONFINITE, STATUS_OK
-from .rk import integrate
+from .stages import copy_into, copy_matrix
 
 
 @cached_kernel
-def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
+def benettin_qr(integrate, rhs, jvp, events, event_grad, on_event, args,
                 t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
                 y_end, log_r, history, y_chunks, counters, pair):
     """Integrate state and tangent vectors over ``n_chunks`` chunks with QR re-orthonormalisation.
 
     Parameters
     ----------
+    integrate : :func:`gearbif.kernels.rk.integrate`, as a dispatcher (compiled
+        into this kernel) or as a function pointer for these arguments (called:
+        the integrator compiled once serves flows and this kernel).
     rhs, jvp, events, event_grad, on_event, args :
         The system, as for :func:`gearbif.kernels.rk.integrate`.
     t0 : float, start time.
@@ -91,7 +95,7 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     no_term = np.zeros(nev, dtype=np.bool_)
     y = y0.copy()
     V = np.empty((n, m))
-    V[:, :] = Q
+    copy_matrix(Q, V)
     V_transient = np.empty((n, 0))
     # chunk -1 is the transient (state only); one call site of the integrator, so that
     # the cached specialisations compile (or inline) it once
@@ -110,22 +114,22 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         t_end, y_new, status, _ = integrate(
             rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, Vc, ctrl,
             t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters, pair)
-        y[:] = y_new
+        copy_into(y_new, y)
         if status < 0:
-            y_end[:] = y
+            copy_into(y, y_end)
             if c < 0:
                 return t_end, status, -1
-            Q[:, :] = V
+            copy_matrix(V, Q)
             return t_end, status, c
         t = t1
         if c < 0:
             continue
         if y_chunks.shape[0] > 0:
-            y_chunks[c, :] = y
+            copy_into(y, y_chunks[c])
         for i in range(n):
             for j in range(m):
                 if not np.isfinite(V[i, j]):
-                    y_end[:] = y
+                    copy_into(y, y_end)
                     return t, STATUS_NONFINITE, c
         Qn, R = np.linalg.qr(V)
         if c == n_discard and n_discard > 0:
@@ -140,8 +144,8 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
                     Qn[i, j] = -Qn[i, j]
             if not (d > 0.0):
                 # the tangent vectors became linearly dependent: no finite logarithm
-                y_end[:] = y
-                Q[:, :] = V
+                copy_into(y, y_end)
+                copy_matrix(V, Q)
                 return t, STATUS_NONFINITE, c
             lr = np.log(d)
             log_r[c, j] = lr
@@ -150,6 +154,6 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         for i in range(n):
             for j in range(m):
                 V[i, j] = Qn[i, j]
-    y_end[:] = y
-    Q[:, :] = V
+    copy_into(y, y_end)
+    copy_matrix(V, Q)
     return t, STATUS_OK, n_chunks

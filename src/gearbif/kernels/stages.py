@@ -15,7 +15,7 @@ step and one scaled error sum serve both as well, given the pair's tableau.
 
 from numba import njit
 
-from .codes import C_NFEV, C_NJVP, inlined, internal
+from .codes import C_NFEV, C_NJVP, internal
 
 # reassociation lets LLVM vectorise the sums over stages (no NaN/inf assumptions)
 FAST = {"reassoc", "contract", "nsz"}
@@ -84,12 +84,10 @@ def copy_into(src, dst):
 
 @njit(cache=True)
 def copy_matrix(src, dst):
-    """dst[:, :] = src for C-contiguous 2-D arrays of equal shape."""
-    nm = src.shape[0] * src.shape[1]
-    s = src.reshape(nm)
-    d = dst.reshape(nm)
-    for i in range(nm):
-        d[i] = s[i]
+    """dst[:, :] = src for 2-D arrays of equal shape (as :func:`copy_into`)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
 
 
 @njit(cache=True)
@@ -103,15 +101,14 @@ def dense_eval(F, rows, theta, out):
         out[i] = F[0, i] + theta * p
 
 
-@inlined
+@internal
 def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
                   counters, A, B, C):
     """One step of the explicit pair (A, B, C) from (t, y) with K[0] = f(t, y).
 
     With fsal = len(B) stages combined into the new state, fills K[1..fsal]
     (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew`` and, with the
-    variational matrix (``with_var``), KV[1..fsal] and ``Vnew``. Inlined into
-    each pair's step function (its only caller), so that numba and LLVM compile it once there.
+    variational matrix (``with_var``), KV[1..fsal] and ``Vnew``.
     """
     fsal = B.shape[0]
     for s in range(1, fsal):
