@@ -11,10 +11,12 @@ own, from ``getrusage``) and the ratio of the wall time to the baseline:
   pair, the vector field and event functions) and then its first flow with the
   variational equations (adds the Jacobian product);
 * ``gearbif simulate masoumi2015-translational --mesh-frequency 3000 --transient 2
-  --periods 1`` and ``gearbif continue masoumi2015-translational --from 7500 --to
-  7450 --max-steps 1``: short runs, so that the cold wall time is the time to the
-  first result, almost all of it before the computation begins; cold - warm is
-  what the empty cache costs.
+  --periods 1``, ``gearbif continue masoumi2015-translational --from 7500 --to
+  7450 --max-steps 1`` and ``gearbif lyapunov masoumi2015-translational
+  --mesh-frequency 3000 --transient 2 --periods 2 --exponents 2`` (the Benettin
+  kernel, as the regime verdicts of ``classify``, ``sweep`` and ``map``): short
+  runs, so that the cold wall time is the time to the first result, almost all of
+  it before the computation begins; cold - warm is what the empty cache costs.
 
 ``--compare SRC`` measures another source tree the same way in the same run (a
 checkout of an earlier commit: ``git worktree add /tmp/before <commit>`` and
@@ -88,11 +90,13 @@ COMMANDS = {
                  "--transient", "2", "--periods", "1"],
     "continue": ["continue", "masoumi2015-translational", "--from", "7500", "--to", "7450",
                  "--max-steps", "1", "--no-progress"],
+    "lyapunov": ["lyapunov", "masoumi2015-translational", "--mesh-frequency", "3000",
+                 "--transient", "2", "--periods", "2", "--exponents", "2"],
 }
 
 
 def run(argv: list[str], src: Path, caches: Path) -> tuple[float, float, str]:
-    """(wall s, CPU s, stdout) of ``python ARGV`` with the tree ``src`` and the caches under ``caches``."""
+    """(wall s, CPU s, stdout) of ``python ARGV`` on the tree ``src``, caches under ``caches``."""
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(caches / "numba"),
            "GEARBIF_CACHE_DIR": str(caches / "gearbif")}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -106,31 +110,53 @@ def run(argv: list[str], src: Path, caches: Path) -> tuple[float, float, str]:
     return wall, cpu, proc.stdout
 
 
-def measure(src: Path, repeat: int) -> dict:
-    """Every measurement of the module docstring for one source tree."""
-    res = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        base = [run(["-c", "import numba, scipy"], src, Path(tmp) / f"b{i}")[0]
-                for i in range(repeat)]
-        res["baseline"] = statistics.median(base)
-        wall, cpu, out = run(["-c", COMPILE], src, Path(tmp) / "compile")
+def measure(trees: list[Path], repeat: int, tmp: Path) -> list[dict]:
+    """Every measurement of the module docstring for each tree, the trees taking turns.
+
+    Each step runs on every tree before the next step, so that a change of the
+    machine's load affects them alike.
+    """
+    res = [{} for _ in trees]
+    for k, src in enumerate(trees):
+        res[k]["baseline"] = []
+    for i in range(repeat):
+        for k, src in enumerate(trees):
+            res[k]["baseline"].append(run(["-c", "import numba, scipy"], src, tmp / f"b{k}{i}")[0])
+    for k, src in enumerate(trees):
+        res[k]["baseline"] = statistics.median(res[k]["baseline"])
+        wall, cpu, out = run(["-c", COMPILE], src, tmp / f"compile{k}")
         plain, monodromy = (float(x) for x in out.split())
-        res["compile"] = (wall, cpu, plain, monodromy)
-        for name, argv in COMMANDS.items():
-            caches = Path(tmp) / name
-            cold = run(["-m", "gearbif.cli", *argv], src, caches)[:2]
-            warm = [run(["-m", "gearbif.cli", *argv], src, caches)[:2] for _ in range(repeat)]
-            res[name] = (cold, (statistics.median(w for w, _ in warm),
-                                statistics.median(c for _, c in warm)))
+        res[k]["compile"] = (wall, cpu, plain, monodromy)
+    for name, argv in COMMANDS.items():
+        cold = [run(["-m", "gearbif.cli", *argv], src, tmp / f"{name}{k}")[:2]
+                for k, src in enumerate(trees)]
+        warm = [[] for _ in trees]
+        for _ in range(repeat):
+            for k, src in enumerate(trees):
+                warm[k].append(run(["-m", "gearbif.cli", *argv], src, tmp / f"{name}{k}")[:2])
+        for k in range(len(trees)):
+            res[k][name] = (cold[k], (statistics.median(w for w, _ in warm[k]),
+                                      statistics.median(c for _, c in warm[k])))
     return res
 
 
-def warm_kernels(src: Path, repeat: int) -> tuple[float, ...]:
-    """(plain CPU s, plain steps, monodromy CPU s, monodromy steps) of the warm kernels."""
-    with tempfile.TemporaryDirectory() as tmp:
-        run(["-c", WARM_KERNELS, "1"], src, Path(tmp))          # compiles, fills the cache
-        out = run(["-c", WARM_KERNELS, str(repeat)], src, Path(tmp))[2]
-    return tuple(float(x) for x in out.split())
+def warm_kernels(trees: list[Path], repeat: int, tmp: Path) -> list[tuple[float, ...]]:
+    """(plain CPU s, plain steps, monodromy CPU s, monodromy steps) of each tree's warm kernels.
+
+    Best of ``repeat`` rounds in which the trees take turns (one process each).
+    """
+    for k, src in enumerate(trees):
+        run(["-c", WARM_KERNELS, "1"], src, tmp / f"warm{k}")      # compiles, fills the cache
+    best = [None] * len(trees)
+    for _ in range(repeat):
+        for k, src in enumerate(trees):
+            out = tuple(float(x) for x in run(["-c", WARM_KERNELS, "2"], src,
+                                              tmp / f"warm{k}")[2].split())
+            if best[k] is None:
+                best[k] = out
+            else:
+                best[k] = (min(best[k][0], out[0]), out[1], min(best[k][2], out[2]), out[3])
+    return best
 
 
 def report(label: str, res: dict) -> None:
@@ -159,25 +185,29 @@ def main() -> int:
     opts = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average {load:.2f}")
-    trees = [("this tree", SRC)] + ([("compared", opts.compare.resolve())] if opts.compare else [])
-    results = {}
-    for label, src in trees:
-        results[label] = measure(src, opts.repeat)
-        report(f"{label} ({src})", results[label])
-    if opts.compare:
-        new, old = results["this tree"], results["compared"]
+    trees = [SRC] + ([opts.compare.resolve()] if opts.compare else [])
+    labels = ["this tree", "compared"]
+    with tempfile.TemporaryDirectory() as tmp:
+        results = measure(trees, opts.repeat, Path(tmp))
+        for label, src, res in zip(labels, trees, results):
+            report(f"{label} ({src})", res)
+        if not opts.compare:
+            return 0
+        new, old = results
+        compile_new = new["compile"][2] + new["compile"][3]
+        compile_old = old["compile"][2] + old["compile"][3]
         print("this tree / compared:")
-        print(f"  compile plain {new['compile'][2] / old['compile'][2]:.2f}, "
-              f"variational {new['compile'][3] / old['compile'][3]:.2f}")
+        print(f"  compile of both first flows {compile_new:.2f} s vs {compile_old:.2f} s CPU "
+              f"(ratio {compile_new / compile_old:.2f})")
         for name in COMMANDS:
             print(f"  {name}: cold wall {new[name][0][0] / old[name][0][0]:.2f}, "
                   f"cold CPU {new[name][0][1] / old[name][0][1]:.2f}, "
                   f"warm wall {new[name][1][0] / old[name][1][0]:.2f}")
-        kn, ko = warm_kernels(SRC, opts.repeat), warm_kernels(opts.compare.resolve(), opts.repeat)
-        print(f"  warm kernels (best of {opts.repeat}, CPU): 200-period flow "
-              f"{kn[0]:.3f} s vs {ko[0]:.3f} s (ratio {kn[0] / ko[0]:.2f}, steps {kn[1]:.0f} vs "
-              f"{ko[1]:.0f}); 20-period monodromy {kn[2]:.3f} s vs {ko[2]:.3f} s (ratio "
-              f"{kn[2] / ko[2]:.2f}, steps {kn[3]:.0f} vs {ko[3]:.0f})")
+        kn, ko = warm_kernels(trees, opts.repeat, Path(tmp))
+    print(f"  warm kernels (best of {opts.repeat}, CPU): 200-period flow "
+          f"{kn[0]:.3f} s vs {ko[0]:.3f} s (ratio {kn[0] / ko[0]:.2f}, steps {kn[1]:.0f} vs "
+          f"{ko[1]:.0f}); 20-period monodromy {kn[2]:.3f} s vs {ko[2]:.3f} s (ratio "
+          f"{kn[2] / ko[2]:.2f}, steps {kn[3]:.0f} vs {ko[3]:.0f})")
     return 0
 
 

@@ -78,12 +78,15 @@ def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
         "r = gear_flow(m, a, m.equilibrium_state(), 0.0, 0.01, rtol=1e-8, atol=1e-14)\n"
         "s = [rk.integrate.stats, gear.gear_rhs.stats, gear.gear_events.stats]\n"
         "print(json.dumps({'ok': bool(r.ok), 'hits': [sum(x.cache_hits.values()) for x in s],"
-        " 'misses': [sum(x.cache_misses.values()) for x in s]}))\n")
+        " 'misses': [sum(x.cache_misses.values()) for x in s],"
+        " 'jvp': len(gear.gear_jvp.signatures)}))\n")
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600, env=env, check=True)
     rec = json.loads(out.stdout.strip().splitlines()[-1])
-    assert rec == {"ok": True, "hits": [1, 1, 1], "misses": [0, 0, 0]}, out.stderr[-2000:]
+    # a flow without variational equations never needs the Jacobian product
+    assert rec == {"ok": True, "hits": [1, 1, 1], "misses": [0, 0, 0], "jvp": 0}, \
+        out.stderr[-2000:]
 
 
 def test_one_cached_flow_step_follows_the_current_vector_field(rot_model):

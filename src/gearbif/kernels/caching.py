@@ -1,9 +1,9 @@
-"""Cached kernel entry points whose cache follows every source they inline.
+"""Cached kernels whose cache follows every source they compile in.
 
 numba's on-disk cache of a function is keyed on its own bytecode and its own
-file's time stamp: a wrapper such as :func:`gearbif.kernels.gear_integrate.integrate_gear`
-inlines the integrator, the steppers and the gear vector field from other
-modules, and would keep running their old code after an edit. :func:`cached_kernel`
+file's time stamp: the integrator :func:`gearbif.kernels.rk.integrate` compiles
+in the event location and stage arithmetic of other modules, and would keep
+running their old code after an edit. :func:`cached_kernel`
 compiles like ``njit(cache=True)`` but adds to the cache key a SHA-256 of the
 source of every module of this package (:data:`KERNEL_SOURCE_HASH`), so an
 edit of any kernel source makes every cached entry point recompile once.
@@ -14,7 +14,8 @@ the tests check it, so that a numba version with a different cache layout is
 noticed instead of silently running stale code.
 
 A cached kernel may take callables. Compiled for *function-pointer* types
-(numba first-class functions, :func:`function_pointer`), such a specialisation
+(numba first-class functions, :class:`gearbif.kernels.gear_integrate.FunctionPointer`),
+such a specialisation
 is cached like any other: the callables' code is not part of it, only their
 signatures. Compiled for *dispatcher* types (a jitted function passed as such,
 inlined into the kernel), it is not cached: numba would key the cache on

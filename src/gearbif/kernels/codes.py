@@ -2,8 +2,8 @@
 
 Nothing here is compiled; the module holds the integer codes that the numba
 kernels return or read, the :class:`StepControl` record that carries the
-step-size settings into them, and :data:`template`, the decorator of kernels
-that take a system's callables as arguments.
+step-size settings into them, and :data:`internal`, the decorator of helpers
+that only other kernels call.
 """
 
 from collections import namedtuple
@@ -11,17 +11,11 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-# Functions that take the system's callables as arguments are NOT cached by
-# themselves: numba's cache index of such a function pickles the types of
-# every dispatcher it was ever compiled for, and fails once one of them no
-# longer exists in the process. Each system instead defines a cached
-# module-level wrapper that calls them with its callables fixed
-# (kernels.gear_integrate); the wrapper's cache holds the whole code.
-template = njit(cache=False)
-
-# Templates that only other kernels call (never Python) skip the CPython and
-# cfunc wrappers: each wrapper is compiled and code-generated again at every
-# level of the call tree that links it, seconds of a cold start for nothing.
+# Helpers that only other kernels call (never Python) are not cached by themselves
+# (their callers' caches hold their code) and skip the CPython and cfunc wrappers:
+# each wrapper is compiled and code-generated again at every level of the call tree
+# that links it, seconds of a cold start for nothing. Kernels that take callables
+# are cached for function pointers only (kernels.caching).
 internal = njit(cache=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 # status codes (negative: failure)

@@ -3,8 +3,10 @@
 One driver, :func:`integrate`, for both pairs of the package; the stepper and
 its continuous extension are the only difference (``StepControl.method``:
 Dormand-Prince 5(4), :mod:`gearbif.kernels.dp5`, or 8(5,3),
-:mod:`gearbif.kernels.dop853`). Everything runs inside numba; no Python call
-per step. The system is given as jitted callables
+:mod:`gearbif.kernels.dop853`), given as the callables of ``pair``
+(:mod:`gearbif.kernels.pairs`). Everything runs inside numba; no Python call
+per step. The system is given as jitted callables (dispatchers, or function
+pointers: :mod:`gearbif.kernels.caching`)
 
 ``rhs(t, y, mode, args, out)``
     the vector field f(t, y; mode) written into ``out``;
@@ -50,12 +52,12 @@ from .codes import (C_NDIP, C_NEVAL_EVENTS, C_NEVENT, C_NFEV, C_NGRAZE, C_NJVP, 
                     C_NSTEP, METHOD_CODES, METHOD_DOP853, METHOD_DP5, N_COUNTERS,
                     STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_MAX_STEPS, STATUS_NONFINITE,
                     STATUS_OK, STATUS_STEP_TOO_SMALL, STATUS_TERMINAL_EVENT, StepControl,
-                    step_control, template)
+                    step_control)
 from .events import (RATE_EPS, apply_saltation, cubic_min, dip_suspected, event_rates,
                      event_tolerance, first_root, interior_minimum, locate_root, return_root)
 from .stages import copy_into, copy_matrix, dense_eval
 
-__all__ = ["integrate", "StepControl", "step_control", "template", "N_COUNTERS", "METHOD_CODES",
+__all__ = ["integrate", "StepControl", "step_control", "N_COUNTERS", "METHOD_CODES",
            "METHOD_DP5", "METHOD_DOP853", "STATUS_OK", "STATUS_TERMINAL_EVENT",
            "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL", "STATUS_EVENT_OVERFLOW",
            "STATUS_NONFINITE", "STATUS_DIVERGED", "C_NFEV", "C_NJVP", "C_NSTEP", "C_NREJECT",
