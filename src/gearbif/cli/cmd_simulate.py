@@ -155,7 +155,7 @@ def register(subparsers) -> None:
 
 
 def _report(s: dict) -> str:
-    from gearbif.plotting.simulation import si_scale
+    from gearbif.sweeps.result import si_scale
 
     def q(x):
         if x is None:

@@ -69,7 +69,7 @@ def register(subparsers) -> None:
 
 
 def _table(result) -> str:
-    from gearbif.plotting.simulation import si_scale
+    from gearbif.sweeps.result import si_scale
 
     allv = [v for b in result.branches for v in b.rms]
     fac, unit = si_scale(allv, result.unit)

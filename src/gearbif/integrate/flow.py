@@ -104,7 +104,8 @@ def divergence_bound(model) -> float:
 def initial_mode(model, args, tau0: float, y0: np.ndarray) -> np.ndarray:
     """Contact state of every mesh at (tau0, y0)."""
     mode = np.empty(model.n_mesh, dtype=np.int64)
-    gk.gear_mode_from_state(float(tau0), np.ascontiguousarray(y0, dtype=float), args, mode)
+    gk.kernels_for(args).mode_from_state(float(tau0), np.ascontiguousarray(y0, dtype=float), args,
+                                         mode)
     return mode
 
 

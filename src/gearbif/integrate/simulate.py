@@ -170,14 +170,15 @@ def mesh_quantities(args, tau, y, mode, count: int) -> tuple[np.ndarray, np.ndar
     finite = np.all(np.isfinite(y[:count]), axis=1)
     if finite.all():
         stiff = np.empty((count, nm))
-        gk.gear_mesh_quantities(tau[:count], y[:count], mode[:count], args, defl[:count],
-                                force[:count], stiff)
+        gk.kernels_for(args).mesh_quantities(tau[:count], y[:count], mode[:count], args,
+                                             defl[:count], force[:count], stiff)
         return defl, force
     rows = np.flatnonzero(finite)
     if rows.size:
         d, f, stiff = (np.empty((rows.size, nm)) for _ in range(3))
-        gk.gear_mesh_quantities(np.ascontiguousarray(tau[rows]), np.ascontiguousarray(y[rows]),
-                                np.ascontiguousarray(mode[rows]), args, d, f, stiff)
+        gk.kernels_for(args).mesh_quantities(np.ascontiguousarray(tau[rows]),
+                                             np.ascontiguousarray(y[rows]),
+                                             np.ascontiguousarray(mode[rows]), args, d, f, stiff)
         defl[rows], force[rows] = d, f
     return defl, force
 

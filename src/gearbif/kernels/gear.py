@@ -26,6 +26,8 @@ Events: ``h_{2m} = D_m - b_m`` (contact loss / drive contact) and
 ``h_{2m+1} = D_m + b_m`` (back-side contact), D_m = Delta_m - e_m(tau).
 """
 
+from collections import namedtuple
+
 import numpy as np
 
 from . import gear_condense as gc
@@ -33,6 +35,130 @@ from . import gear_full as gf
 from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
 from .caching import cached_kernel
 from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_dt, dead_zone  # noqa: F401
+
+
+# The kernels of one kind of model: "_full" on all coordinates, "_condensed" with
+# coordinates condensed quasi-statically. A command compiles only the kind of its
+# model (``kernels_for``); the ``gear_*`` kernels further below branch at run time
+# and compile both (generic callers, scipy, tests).
+
+@cached_kernel(fastmath=FAST)
+def rhs_full(t, y, mode, args, out):
+    """:func:`gear_rhs` of a model without condensed coordinates."""
+    G, par, work = args
+    gf._rhs_full(t, y, mode, G, par, work, out)
+
+
+@cached_kernel(fastmath=FAST)
+def rhs_condensed(t, y, mode, args, out):
+    """:func:`gear_rhs` of a model with condensed coordinates."""
+    G, par, work = args
+    gc.rhs_condensed(t, y, mode, G, par, work, out)
+
+
+@cached_kernel(fastmath=FAST)
+def jvp_full(t, y, mode, args, V, out):
+    """:func:`gear_jvp` of a model without condensed coordinates."""
+    G, par, work = args
+    gf._jvp_full(t, mode, G, par, work, V, out)
+
+
+@cached_kernel(fastmath=FAST)
+def jvp_condensed(t, y, mode, args, V, out):
+    """:func:`gear_jvp` of a model with condensed coordinates."""
+    G, par, work = args
+    gc.jvp_condensed(t, mode, G, par, work, V, out)
+
+
+@cached_kernel
+def events_full(t, y, mode, args, out):
+    """:func:`gear_events` of a model without condensed coordinates."""
+    G, par, work = args
+    gf._events_full(t, y, mode, G, par, work, out)
+
+
+@cached_kernel
+def events_condensed(t, y, mode, args, out):
+    """:func:`gear_events` of a model with condensed coordinates."""
+    G, par, work = args
+    gc.events_condensed(t, y, mode, G, par, work, out)
+
+
+@cached_kernel
+def event_grad_full(i, t, y, mode, args, grad):
+    """:func:`gear_event_grad` of a model without condensed coordinates."""
+    G, par, work = args
+    gf._event_grad_full(i, t, mode, G, par, work, grad)
+
+
+@cached_kernel
+def event_grad_condensed(i, t, y, mode, args, grad):
+    """:func:`gear_event_grad` of a model with condensed coordinates."""
+    G, par, work = args
+    gc.event_grad_condensed(i, t, y, mode, G, par, work, grad)
+
+
+@cached_kernel
+def mode_from_state_full(t, y, args, mode):
+    """:func:`gear_mode_from_state` of a model without condensed coordinates."""
+    G, par, work = args
+    gf._mode_full(t, y, G, par, work, mode)
+
+
+@cached_kernel
+def mode_from_state_condensed(t, y, args, mode):
+    """:func:`gear_mode_from_state` of a model with condensed coordinates."""
+    G, par, work = args
+    gc.mode_condensed(t, y, G, par, work, mode)
+
+
+@cached_kernel(inline="always")
+def _mesh_row(t, y, modes_p, G, work, nh, defl_p, force_p, stiff_p):
+    """Mesh deflections, elastic forces and stiffnesses at one sample (y on all coordinates)."""
+    has_te = G.ec.shape[1] > 0
+    for m in range(G.kbar.shape[0]):
+        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
+        delta = _deflection(G.dref, G.w, G.idx, m, y)
+        e = _series(G.ebar[m], G.ec, G.es, m, work, nh) if has_te else 0.0
+        defl_p[m] = delta
+        force_p[m] = k * dead_zone(delta - e, G.b[m], modes_p[m])
+        stiff_p[m] = k
+
+
+@cached_kernel
+def mesh_quantities_full(ts, ys, modes, args, defl, force, stiff):
+    """:func:`gear_mesh_quantities` of a model without condensed coordinates."""
+    G, par, work = args
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    for p in range(ts.shape[0]):
+        _harmonics(ts[p], work, nh)
+        _mesh_row(ts[p], ys[p], modes[p], G, work, nh, defl[p], force[p], stiff[p])
+
+
+@cached_kernel
+def mesh_quantities_condensed(ts, ys, modes, args, defl, force, stiff):
+    """:func:`gear_mesh_quantities` of a model with condensed coordinates."""
+    G, par, work = args
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    for p in range(ts.shape[0]):
+        _harmonics(ts[p], work, nh)
+        yf, of, A, r, g = gc._state_scratch(G, work, nh)
+        gc.expand_state(ts[p], ys[p], modes[p], G, par, work, nh, yf, A, r)
+        _mesh_row(ts[p], yf, modes[p], G, work, nh, defl[p], force[p], stiff[p])
+
+
+@cached_kernel
+def event_values_full(ts, ys, modes, args, out):
+    """:func:`gear_event_values` of a model without condensed coordinates."""
+    for p in range(ts.shape[0]):
+        events_full(ts[p], ys[p], modes[p], args, out[p])
+
+
+@cached_kernel
+def event_values_condensed(ts, ys, modes, args, out):
+    """:func:`gear_event_values` of a model with condensed coordinates."""
+    for p in range(ts.shape[0]):
+        events_condensed(ts[p], ys[p], modes[p], args, out[p])
 
 
 @cached_kernel(fastmath=FAST)
@@ -47,7 +173,6 @@ def gear_rhs(t, y, mode, args, out):
         gc.rhs_condensed(t, y, mode, G, par, work, out)
         return
     gf._rhs_full(t, y, mode, G, par, work, out)
-
 
 
 @cached_kernel(fastmath=FAST)
@@ -122,25 +247,10 @@ def gear_on_event(i, direction, t, y, mode, args):
 @cached_kernel
 def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
     """Mesh deflection Delta (without e), elastic force k g(Delta - e) and stiffness at samples."""
-    G, par, work = args
-    has_te = G.ec.shape[1] > 0
-    nh = max(G.kc.shape[1], G.ec.shape[1])
-    for p in range(ts.shape[0]):
-        t = ts[p]
-        _harmonics(t, work, nh)
-        y = ys[p]
-        if G.fast.shape[0] > 0:
-            yf, of, A, r, g = gc._state_scratch(G, work, nh)
-            gc.expand_state(t, ys[p], modes[p], G, par, work, nh, yf, A, r)
-            y = yf
-        for m in range(G.kbar.shape[0]):
-            k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-            delta = _deflection(G.dref, G.w, G.idx, m, y)
-            e = _series(G.ebar[m], G.ec, G.es, m, work, nh) if has_te else 0.0
-            d = delta - e
-            defl[p, m] = delta
-            force[p, m] = k * dead_zone(d, G.b[m], modes[p, m])
-            stiff[p, m] = k
+    if args[0].fast.shape[0] > 0:
+        mesh_quantities_condensed(ts, ys, modes, args, defl, force, stiff)
+    else:
+        mesh_quantities_full(ts, ys, modes, args, defl, force, stiff)
 
 
 @cached_kernel
@@ -165,3 +275,23 @@ def jacobian_of_state(t, y, args, mode, out):
     """Dense Jacobian (2n, 2n) of :func:`rhs_of_state` (contact state from the deflections)."""
     gear_mode_from_state(t, y, args, mode)
     gear_jacobian(t, y, mode, args, out)
+
+
+#: The kernels of one kind of model, as :func:`kernels_for` returns them.
+GearKernels = namedtuple("GearKernels", ["rhs", "jvp", "events", "event_grad", "on_event",
+                                         "mode_from_state", "mesh_quantities", "event_values"])
+
+FULL = GearKernels(rhs_full, jvp_full, events_full, event_grad_full, gear_on_event,
+                   mode_from_state_full, mesh_quantities_full, event_values_full)
+CONDENSED = GearKernels(rhs_condensed, jvp_condensed, events_condensed, event_grad_condensed,
+                        gear_on_event, mode_from_state_condensed, mesh_quantities_condensed,
+                        event_values_condensed)
+
+
+def kernels_for(args) -> GearKernels:
+    """The kernels of the model kind of ``args`` (:data:`CONDENSED` when it condenses coordinates).
+
+    Each kind's kernels compile only the code of that kind, so a command on the
+    full model never compiles the condensation (nor the reverse).
+    """
+    return CONDENSED if args[0].fast.shape[0] > 0 else FULL

@@ -1,41 +1,207 @@
-"""Cached entry points: the generic integrator and Lyapunov kernel specialised to the gear.
+"""The gear's entry points: the integrator and the Lyapunov kernel on the gear callables.
 
-The callables are referenced as attributes of the ``gear`` module: numba can
-then cache these functions (a dispatcher referenced as a same-module global and
-passed on as a value is lowered as a dynamic address, which disables caching).
-Their cache key includes the hash of every kernel source
-(:mod:`gearbif.kernels.caching`), so an edit of the integrator or of the gear
-vector field is never hidden by a stale cache.
+:func:`integrate_gear` and :func:`benettin_qr_gear` call the generic kernels
+(:func:`gearbif.kernels.rk.integrate`, :func:`gearbif.kernels.lyapunov.benettin_qr`)
+with the gear's vector field, Jacobian product and event functions, and the
+Runge-Kutta pair of ``ctrl.method``, passed as *function pointers* (numba
+first-class functions, :class:`FunctionPointer`). So each kernel is compiled
+once per machine for the gear's argument types, for both pairs, and cached
+(:mod:`gearbif.kernels.caching`, keyed on every kernel source); each gear
+callable and each pair is compiled once, by itself, when first used. Passed as
+dispatchers instead, the callables were inlined into every level of the
+integrator's call tree, which numba and LLVM then compiled again at each level:
+a cold start of three quarters of a minute (``benchmarks/bench_cold_start.py``).
+A call through a pointer costs nanoseconds; with the gear arrays passed as one
+record (:mod:`gearbif.kernels.gear_struct`) the warm integration is as fast as
+before, with bit-identical steps.
+
+Runs without variational equations get a Jacobian product that does nothing
+(:func:`gearbif.kernels.noop.no_jvp`), so that a simulation never compiles
+:func:`gearbif.kernels.gear.gear_jvp`.
 """
 
+import numpy as np
+from numba import typeof, types
+from numba.core.typing.typeof import Purpose, typeof_impl
+
+from . import compile_ahead
 from . import gear as gk
-from . import lyapunov as ly
-from . import rk
-from .caching import cached_kernel
+from . import noop
+from .lyapunov import benettin_qr
+from .pairs import PAIR_MODULES
+from .rk import integrate
+
+_f8 = types.float64
+_i8 = types.int64
+_b = types.boolean
+_v = types.float64[::1]
+_iv = types.int64[::1]
+_m = types.float64[:, ::1]
+_t3 = types.float64[:, :, ::1]
 
 
-@cached_kernel
+class FunctionPointer(types.WrapperAddressProtocol):
+    """A compiled kernel as a numba first-class function: its C entry point and signature."""
+
+    def __init__(self, dispatcher, sig):
+        dispatcher.compile(sig.args)           # or loaded from the cache
+        cres = dispatcher.overloads[sig.args]
+        self._address = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        self._sig = sig
+        self.function_type = types.FunctionType(sig)
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._sig
+
+
+@typeof_impl.register(FunctionPointer)
+def _typeof_function_pointer(val, c):
+    return val.function_type      # prebuilt: typing a call argument costs a lookup
+
+
+def system_signatures(args_type):
+    """Signatures of rhs, jvp, events, event_grad, on_event for gear arguments of ``args_type``."""
+    return (types.void(_f8, _v, _iv, args_type, _v),
+            types.void(_f8, _v, _iv, args_type, _m, _m),
+            types.void(_f8, _v, _iv, args_type, _v),
+            types.void(_i8, _f8, _v, _iv, args_type, _v),
+            types.void(_i8, _i8, _f8, _v, _iv, args_type))
+
+
+def pair_signatures(args_type):
+    """Signatures of a pair's step, error_norm and dense_coeffs (:mod:`gearbif.kernels.pairs`)."""
+    rhs_t, jvp_t = (types.FunctionType(s) for s in system_signatures(args_type)[:2])
+    return (types.void(_i8, rhs_t, jvp_t, args_type, _f8, _v, _iv, _f8, _m, _m, _t3, _b, _v,
+                       _v, _m, _m, _iv),
+            _f8(_i8, _f8, _v, _v, _m, _m, _m, _t3, _b, _f8, _v),
+            types.void(_i8, rhs_t, args_type, _iv, _f8, _v, _v, _f8, _m, _v, _m, _iv))
+
+
+_POINTERS = {}
+
+
+def _pointers(key, make):
+    hit = _POINTERS.get(key)
+    if hit is None:
+        hit = _POINTERS[key] = make()
+    return hit
+
+
+def gear_callables(args, with_jvp: bool):
+    """(rhs, jvp, events, event_grad, on_event) of the gear for ``args`` as function pointers.
+
+    Compiled (or loaded from the cache) on first use per argument type and model
+    kind (:func:`gearbif.kernels.gear.kernels_for`); ``with_jvp=False`` gives
+    :func:`gearbif.kernels.noop.no_jvp` for the Jacobian product.
+    """
+    args_type = typeof(args)
+
+    def make():
+        kind = gk.kernels_for(args)
+        jvp = kind.jvp if with_jvp else noop.no_jvp
+        fns = (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
+        return tuple(FunctionPointer(f, s) for f, s in zip(fns, system_signatures(args_type)))
+    return _pointers(("system", args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED),
+                     make)
+
+
+def gear_pair(args, method: int):
+    """(step, error_norm, dense_coeffs) of the pair ``method`` (a METHOD_* code) as pointers."""
+    args_type = typeof(args)
+
+    def make():
+        mod = PAIR_MODULES[int(method)]
+        fns = (mod.step, mod.error_norm, mod.dense_coeffs)
+        return tuple(FunctionPointer(f, s) for f, s in zip(fns, pair_signatures(args_type)))
+    return _pointers(("pair", args_type, int(method)), make)
+
+
+def _ready_types(args, arg_values):
+    """numba types of a call of the integrator: the gear callables, ``arg_values``, the pair.
+
+    What numba's dispatcher computes for the call once the pointers exist
+    (:func:`_typeof_function_pointer`), computed from the signatures alone, so
+    that :mod:`gearbif.kernels.compile_ahead` can start before they are compiled.
+    """
+    args_type = typeof(args)
+    system = tuple(types.FunctionType(s) for s in system_signatures(args_type))
+    pair = types.BaseTuple.from_types(
+        tuple(types.FunctionType(s) for s in pair_signatures(args_type)), tuple)
+    values = tuple(typeof(x, Purpose.argument) for x in arg_values)
+    return system + (args_type,) + values + (pair,)
+
+
+_PREPARED = set()
+
+
+def _prepare(args, with_jvp, method, arg_values):
+    """The gear callables and pair of a call, the integrator compiled ahead when cold.
+
+    On the first call of a process for these types, the integrator is handed to
+    a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
+    compiles the callables and the pair; it is then loaded from the cache.
+    """
+    key = (typeof(args), bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
+    if key in _PREPARED:
+        return gear_callables(args, with_jvp), gear_pair(args, method)
+    ahead = compile_ahead.start(integrate, _ready_types(args, arg_values))
+    system = gear_callables(args, with_jvp)
+    pair = gear_pair(args, method)
+    ahead.finish()
+    _PREPARED.add(key)
+    return system, pair
+
+
 def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
                    ev_terminal, ev_t, ev_index, ev_sign, counters):
-    """:func:`gearbif.kernels.rk.integrate` with the gear callables fixed (compiled and cached once).
+    """:func:`gearbif.kernels.rk.integrate` on the gear callables (compiled and cached once).
 
-    ``args = (GearArrays, par, work)`` (:mod:`gearbif.kernels.gear`); time in mesh
-    cycles tau, state ``[z, dz/dtau]``, ``mode`` the contact states; ``ctrl`` a
-    :data:`gearbif.kernels.codes.StepControl` (method, tolerances, limits).
+    ``args = GearArgs(record, par, work)`` (:meth:`gearbif.model.gear_model.GearModel.args`);
+    time in mesh cycles tau, state ``[z, dz/dtau]``, ``mode`` the contact states;
+    ``ctrl`` a :data:`gearbif.kernels.codes.StepControl` (method, tolerances, limits).
     """
-    return rk.integrate(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
-                        gk.gear_on_event, args, t0, t1, y0, mode, V, ctrl, t_out, y_out,
-                        mode_out, ev_direction, ev_terminal, ev_t, ev_index, ev_sign, counters)
+    values = (t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction, ev_terminal,
+              ev_t, ev_index, ev_sign, counters)
+    system, pair = _prepare(args, V.shape[1] > 0, ctrl.method, values)
+    return integrate(*system, args, *values, pair)
 
 
-@cached_kernel
+def _probe_values(y0, mode, ctrl, ev_direction, counters):
+    """Arguments of the kinds :func:`integrate_gear` passes (after ``args``, before the pair).
+
+    :func:`gearbif.kernels.lyapunov.benettin_qr` calls the integrator with arrays of
+    the same kinds, so one compiled integrator serves flows and the Lyapunov kernel.
+    """
+    n = y0.shape[0]
+    return (0.0, 0.0, np.empty(n), mode, np.empty((n, 0)), ctrl, np.empty(0), np.empty((0, n)),
+            np.empty((0, mode.shape[0]), dtype=np.int64), ev_direction,
+            np.zeros(ev_direction.shape[0], dtype=np.bool_), np.empty(0),
+            np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), counters)
+
+
+def _integrator_pointer(system, args, values, pair):
+    """:func:`gearbif.kernels.rk.integrate` for the gear as a function pointer (compiled once)."""
+    arg_types = tuple(typeof(x) for x in (*system, args, *values, pair))
+
+    def make():
+        integrate.compile(arg_types)
+        return FunctionPointer(integrate, integrate.overloads[arg_types].signature)
+    return _pointers(("integrate", arg_types), make)
+
+
 def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
                      ev_direction, y_end, log_r, history, y_chunks, counters):
-    """:func:`gearbif.kernels.lyapunov.benettin_qr` with the gear callables fixed (cached).
+    """:func:`gearbif.kernels.lyapunov.benettin_qr` on the gear callables (cached once).
 
-    The same integrator and method as a simulation (``ctrl.method``).
+    The same integrator, compiled once for flows and this kernel, and the same
+    method as a simulation (``ctrl.method``).
     """
-    return ly.benettin_qr(gk.gear_rhs, gk.gear_jvp, gk.gear_events, gk.gear_event_grad,
-                          gk.gear_on_event, args, t0, transient, y0, mode, Q, chunk, n_chunks,
-                          n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks,
-                          counters)
+    values = _probe_values(y0, mode, ctrl, ev_direction, counters)
+    system, pair = _prepare(args, True, ctrl.method, values)
+    integrator = _integrator_pointer(system, args, values, pair)
+    return benettin_qr(integrator, *system, args, t0, transient, y0, mode, Q, chunk, n_chunks,
+                       n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks, counters,
+                       pair)

@@ -22,26 +22,30 @@ log R^{(c)}_{jj}`` (per-chunk increments, for error estimates) and ``history[c, 
 m = n the sum of the increments is ``log |det Phi|``: the integral of tr J plus
 the log-determinants of the saltation matrices (the trace identity).
 
-:func:`benettin_qr` takes the system's callables as arguments and is therefore
-not cached (see :data:`gearbif.kernels.codes.template`);
-:func:`gearbif.kernels.gear_integrate.benettin_qr_gear` is the cached gear
-specialisation.
+:func:`benettin_qr` takes the integrator and the system's callables as arguments:
+it is cached when they are function pointers
+(:func:`gearbif.kernels.gear_integrate.benettin_qr_gear`), compiled per process
+when they are dispatchers (:mod:`gearbif.kernels.caching`).
 """
 
 import numpy as np
 
-from .codes import STATUS_NONFINITE, STATUS_OK, template
-from .rk import integrate
+from .caching import cached_kernel
+from .codes import STATUS_NONFINITE, STATUS_OK
+from .stages import copy_into, copy_matrix
 
 
-@template
-def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
+@cached_kernel
+def benettin_qr(integrate, rhs, jvp, events, event_grad, on_event, args,
                 t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl, ev_direction,
-                y_end, log_r, history, y_chunks, counters):
+                y_end, log_r, history, y_chunks, counters, pair):
     """Integrate state and tangent vectors over ``n_chunks`` chunks with QR re-orthonormalisation.
 
     Parameters
     ----------
+    integrate : :func:`gearbif.kernels.rk.integrate`, as a dispatcher (compiled
+        into this kernel) or as a function pointer for these arguments (called:
+        the integrator compiled once serves flows and this kernel).
     rhs, jvp, events, event_grad, on_event, args :
         The system, as for :func:`gearbif.kernels.rk.integrate`.
     t0 : float, start time.
@@ -69,6 +73,7 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         forced system with chunk = one forcing period: the stroboscopic samples of
         the same trajectory); a (0, n) array records nothing.
     counters : (N_COUNTERS,) int64 cost counters (accumulated).
+    pair : the Runge-Kutta pair, as for :func:`gearbif.kernels.rk.integrate`.
 
     Returns
     -------
@@ -89,39 +94,42 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
     ev_s = np.empty(0, dtype=np.int64)
     no_term = np.zeros(nev, dtype=np.bool_)
     y = y0.copy()
-    t = t0
-    if transient > 0.0:
-        V0 = np.empty((n, 0))
-        t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t0 + transient, y, mode, V0, ctrl,
-            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
-        y[:] = y_new
-        if status < 0:
-            y_end[:] = y
-            return t_end, status, -1
-        t = t0 + transient
-    t_first = t
     V = np.empty((n, m))
-    V[:, :] = Q
+    copy_matrix(Q, V)
+    V_transient = np.empty((n, 0))
+    # chunk -1 is the transient (state only); one call site of the integrator, so that
+    # the cached specialisations compile (or inline) it once
+    first = -1 if transient > 0.0 else 0
+    t = t0
+    t_first = t0 + transient if transient > 0.0 else t0
     acc = np.zeros(m)
     t_start = t_first
-    for c in range(n_chunks):
-        t1 = t_first + (c + 1) * chunk
+    for c in range(first, n_chunks):
+        if c < 0:
+            t1 = t_first
+            Vc = V_transient
+        else:
+            t1 = t_first + (c + 1) * chunk
+            Vc = V
         t_end, y_new, status, _ = integrate(
-            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, V, ctrl,
-            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters)
-        y[:] = y_new
+            rhs, jvp, events, event_grad, on_event, args, t, t1, y, mode, Vc, ctrl,
+            t_out, y_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters, pair)
+        copy_into(y_new, y)
         if status < 0:
-            y_end[:] = y
-            Q[:, :] = V
+            copy_into(y, y_end)
+            if c < 0:
+                return t_end, status, -1
+            copy_matrix(V, Q)
             return t_end, status, c
         t = t1
+        if c < 0:
+            continue
         if y_chunks.shape[0] > 0:
-            y_chunks[c, :] = y
+            copy_into(y, y_chunks[c])
         for i in range(n):
             for j in range(m):
                 if not np.isfinite(V[i, j]):
-                    y_end[:] = y
+                    copy_into(y, y_end)
                     return t, STATUS_NONFINITE, c
         Qn, R = np.linalg.qr(V)
         if c == n_discard and n_discard > 0:
@@ -136,8 +144,8 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
                     Qn[i, j] = -Qn[i, j]
             if not (d > 0.0):
                 # the tangent vectors became linearly dependent: no finite logarithm
-                y_end[:] = y
-                Q[:, :] = V
+                copy_into(y, y_end)
+                copy_matrix(V, Q)
                 return t, STATUS_NONFINITE, c
             lr = np.log(d)
             log_r[c, j] = lr
@@ -146,6 +154,6 @@ def benettin_qr(rhs, jvp, events, event_grad, on_event, args,
         for i in range(n):
             for j in range(m):
                 V[i, j] = Qn[i, j]
-    y_end[:] = y
-    Q[:, :] = V
+    copy_into(y, y_end)
+    copy_matrix(V, Q)
     return t, STATUS_OK, n_chunks

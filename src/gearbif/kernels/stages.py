@@ -84,12 +84,10 @@ def copy_into(src, dst):
 
 @njit(cache=True)
 def copy_matrix(src, dst):
-    """dst[:, :] = src for C-contiguous 2-D arrays of equal shape."""
-    nm = src.shape[0] * src.shape[1]
-    s = src.reshape(nm)
-    d = dst.reshape(nm)
-    for i in range(nm):
-        d[i] = s[i]
+    """dst[:, :] = src for 2-D arrays of equal shape (as :func:`copy_into`)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
 
 
 @njit(cache=True)
@@ -105,12 +103,14 @@ def dense_eval(F, rows, theta, out):
 
 @internal
 def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, Vtmp, Vnew,
-                  counters, A, B, C, fsal):
+                  counters, A, B, C):
     """One step of the explicit pair (A, B, C) from (t, y) with K[0] = f(t, y).
 
-    Fills K[1..fsal] (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew``
-    and, with the variational matrix (``with_var``), KV[1..fsal] and ``Vnew``.
+    With fsal = len(B) stages combined into the new state, fills K[1..fsal]
+    (K[fsal] = f(t + h, y_new), first-same-as-last), ``ynew`` and, with the
+    variational matrix (``with_var``), KV[1..fsal] and ``Vnew``.
     """
+    fsal = B.shape[0]
     for s in range(1, fsal):
         combo(y, h, K, s, A[s], ytmp)
         ts = t + C[s] * h

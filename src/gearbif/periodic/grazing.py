@@ -96,8 +96,9 @@ class GrazingMargins(RunStatus):
 
 def _event_values(model, args, taus, ys, modes):
     out = np.empty((taus.size, 2 * model.n_mesh))
-    gk.gear_event_values(np.ascontiguousarray(taus, dtype=float), np.ascontiguousarray(ys),
-                         np.ascontiguousarray(modes, dtype=np.int64), args, out)
+    gk.kernels_for(args).event_values(np.ascontiguousarray(taus, dtype=float),
+                                      np.ascontiguousarray(ys),
+                                      np.ascontiguousarray(modes, dtype=np.int64), args, out)
     return out
 
 

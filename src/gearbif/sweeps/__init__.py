@@ -1,11 +1,26 @@
-"""Brute-force sweeps with continuation: frequency and torque sweeps, parallel branches."""
+"""Brute-force sweeps with continuation: frequency and torque sweeps, parallel branches.
 
-from gearbif.sweeps.result import (SweepBranch, SweepResult, coordinate_unit,
-                                   velocity_coordinate)
-from gearbif.sweeps.sweep import (SweepSpec, frequency_sweep, frequency_sweep_spec, run_sweep,
-                                  torque_sweep, torque_sweep_spec)
-from gearbif.sweeps.parallel import parallel_sweeps
+The names below are imported on first use (:mod:`gearbif._lazy`): reading or
+writing a sweep result (:mod:`gearbif.sweeps.result`) does not load the sweep
+pipeline, its verdicts and scipy.
+"""
 
-__all__ = ["SweepSpec", "SweepBranch", "SweepResult", "frequency_sweep", "frequency_sweep_spec",
-           "torque_sweep", "torque_sweep_spec", "run_sweep", "parallel_sweeps",
-           "coordinate_unit", "velocity_coordinate"]
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "SweepBranch": ".result",
+    "SweepResult": ".result",
+    "coordinate_unit": ".result",
+    "velocity_coordinate": ".result",
+    "SweepSpec": ".sweep",
+    "frequency_sweep": ".sweep",
+    "frequency_sweep_spec": ".sweep",
+    "run_sweep": ".sweep",
+    "torque_sweep": ".sweep",
+    "torque_sweep_spec": ".sweep",
+    "parallel_sweeps": ".parallel",
+}
+
+lazy_exports(__name__, _EXPORTS)
+
+__all__ = sorted(_EXPORTS)

@@ -445,3 +445,26 @@ def branch_counters(branches) -> dict:
         total = sum(getattr(b, name).sum() for b in branches)
         out[name] = float(total) if name == "seconds" else int(total)
     return out
+
+
+_PREFIXES = ((1e-9, "n"), (1e-6, "µ"), (1e-3, "m"), (1.0, ""), (1e3, "k"), (1e6, "M"))
+
+
+def si_scale(values, unit: str) -> tuple[float, str]:
+    """(factor, prefixed unit) so that ``values * factor`` reads between 1 and 1000.
+
+    Only units with a metric prefix are scaled (m, m/s, N, rad, rad/s, Hz).
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    big = float(np.max(np.abs(v))) if v.size else 0.0
+    if big == 0.0 or unit in ("", "-"):
+        return 1.0, unit
+    scale = 1.0
+    name = ""
+    for s, p in _PREFIXES:
+        if big >= s * 0.999:
+            scale, name = s, p
+    if unit.startswith("rad") and scale > 1.0:
+        scale, name = 1.0, ""
+    return 1.0 / scale, name + unit

@@ -1,0 +1,100 @@
+"""Compiling the integrator ahead in a second process (:mod:`gearbif.kernels.compile_ahead`).
+
+The second process is useful only if it compiles exactly the specialisation
+that this process will ask for: the argument types computed from the
+signatures before any pointer exists must be those numba derives from the
+actual call. It must write them into the on-disk cache, and it must not be
+started when there is nothing to compile.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numba import typeof
+
+from gearbif import build_model, load_case
+from gearbif.integrate.flow import gear_flow
+from gearbif.kernels import compile_ahead, rk
+from gearbif.kernels import gear as gk
+from gearbif.kernels import gear_integrate as gi
+
+
+@pytest.fixture(scope="module")
+def rot_model():
+    return build_model(load_case("masoumi2015-rotational"))
+
+
+def _flow_values(model, args):
+    """What integrate_gear receives after ``args`` for a short flow (as gear_flow passes it)."""
+    y0 = model.equilibrium_state()
+    r = gear_flow(model, args, y0, 0.0, 0.01, rtol=1e-8, atol=1e-14)
+    assert r.ok
+    return y0
+
+
+@pytest.mark.parametrize("with_v", [False, True])
+def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    y0 = rot_model.equilibrium_state()
+    V0 = np.eye(y0.size) if with_v else None
+    assert gear_flow(rot_model, args, y0, 0.0, 0.01, rtol=1e-8, atol=1e-14, V0=V0).ok
+    n = y0.size
+    mode = np.ones(rot_model.n_mesh, dtype=np.int64)
+    ctrl = rk.step_control(rk.METHOD_CODES["dop853"], 1e-8, np.full(n, 1e-14))
+    values = gi._probe_values(y0, mode, ctrl, np.zeros(2 * rot_model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    ahead = gi._ready_types(args, values)
+    # the very specialisation the flow compiled (or loaded), not a near miss
+    assert ahead in rk.integrate.overloads
+    system = gi.gear_callables(args, with_v)
+    pair = gi.gear_pair(args, ctrl.method)
+    assert ahead == tuple(typeof(x) for x in (*system, args, *values, pair))
+
+
+def test_nothing_is_started_for_a_compiled_kernel(rot_model):
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    _flow_values(rot_model, args)
+    sig = next(iter(gk.rhs_full.overloads))
+    assert compile_ahead.start(gk.rhs_full, sig).process is None
+    assert compile_ahead.AheadCompilation(None).finish() is False
+
+
+def test_switched_off_by_the_environment(monkeypatch, rot_model):
+    monkeypatch.setenv(compile_ahead.ENV_SWITCH, "0")
+    assert not compile_ahead.enabled()
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    types_ = (typeof(args),)
+    assert compile_ahead.start(gk.mode_from_state_full, types_).process is None
+
+
+def test_the_second_process_writes_the_cache(tmp_path, rot_model):
+    """A kernel handed over by its types is compiled into the cache of the second process.
+
+    The second process uses a fresh ``NUMBA_CACHE_DIR``; a third process with the
+    same directory then loads the kernel from it instead of compiling it.
+    """
+    from numba import types
+    sig = (types.int64, types.int64, types.float64, types.float64[::1], types.int64[::1],
+           typeof(rot_model.args(1800.0, rot_model.case.sun_torque)))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    handle = compile_ahead.AheadCompilation(compile_ahead.spawn(gk.gear_on_event, sig, env))
+    assert handle.process is not None
+    assert handle.finish(timeout=300)
+    assert list(tmp_path.rglob("gear.gear_on_event-*.nbi")), list(tmp_path.rglob("*"))
+    code = ("import json, numpy as np, gearbif\n"
+            "from gearbif.kernels import gear\n"
+            "m = gearbif.build_model(gearbif.load_case('masoumi2015-rotational'))\n"
+            "a = m.args(1800.0, m.case.sun_torque)\n"
+            "mode = np.ones(m.n_mesh, dtype=np.int64)\n"
+            "gear.gear_on_event(0, 1, 0.0, np.zeros(2 * m.n), mode, a)\n"
+            "s = gear.gear_on_event.stats\n"
+            "print(json.dumps([sum(s.cache_hits.values()), sum(s.cache_misses.values())]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, env=env, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[1, 0]", out.stderr[-2000:]
