@@ -45,7 +45,7 @@ def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
     assert gear_flow(rot_model, args, y0, 0.0, 0.01, rtol=1e-8, atol=1e-14, V0=V0).ok
     n = y0.size
     mode = np.ones(rot_model.n_mesh, dtype=np.int64)
-    ctrl = rk.step_control(rk.METHOD_CODES["dop853"], 1e-8, np.full(n, 1e-14))
+    ctrl = rk.step_control("dop853", 1e-8, 1e-14, n)
     values = gi._probe_values(y0, mode, ctrl, np.zeros(2 * rot_model.n_mesh, dtype=np.int64),
                               np.zeros(rk.N_COUNTERS, dtype=np.int64))
     ahead = gi._ready_types(args, values)
