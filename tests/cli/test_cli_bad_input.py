@@ -269,10 +269,11 @@ def test_classify_needs_a_record_and_a_known_coordinate(cli):
         "classify", CASE, "--mesh-frequency", "1800", "--coordinate", "nope")
 
 
+@pytest.mark.parametrize("command", ["lyapunov", "classify"])
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
-def test_lyapunov_names_its_torque_option(cli, value):
+def test_lyapunov_and_classify_name_their_torque_option(cli, command, value):
     assert f"--torque: must be a finite number of N m, got {float(value)}" in cli.refused(
-        "lyapunov", CASE, "--mesh-frequency", "1800", f"--torque={value}")
+        command, CASE, "--mesh-frequency", "1800", f"--torque={value}")
 
 
 # --------------------------------------------------------------------------- the error line itself
