@@ -256,8 +256,10 @@ def gear_mesh_quantities(ts, ys, modes, args, defl, force, stiff):
 @cached_kernel
 def gear_event_values(ts, ys, modes, args, out):
     """Event functions (2 nm) at samples: ``out[p] = h(ts[p], ys[p])`` (see :func:`gear_events`)."""
-    for p in range(ts.shape[0]):
-        gear_events(ts[p], ys[p], modes[p], args, out[p])
+    if args[0].fast.shape[0] > 0:
+        event_values_condensed(ts, ys, modes, args, out)
+    else:
+        event_values_full(ts, ys, modes, args, out)
 
 
 @cached_kernel

@@ -80,6 +80,29 @@ def pair_signatures(args_type):
             types.void(_i8, rhs_t, args_type, _iv, _f8, _v, _v, _f8, _m, _v, _m, _iv))
 
 
+class PointerTuple(tuple):
+    """A tuple of :class:`FunctionPointer` whose numba type is computed once.
+
+    numba types a plain tuple of first-class functions at every call by unifying
+    its members' function types (a warning object built each time): half a
+    millisecond per kernel call, as long as a short flow itself.
+    """
+
+    __slots__ = ()
+
+
+_TUPLE_TYPES = {}       # id(PointerTuple) -> (the tuple, its numba type); the tuples are kept
+
+
+@typeof_impl.register(PointerTuple)
+def _typeof_pointer_tuple(val, c):
+    hit = _TUPLE_TYPES.get(id(val))
+    if hit is None or hit[0] is not val:
+        hit = _TUPLE_TYPES[id(val)] = (val, types.BaseTuple.from_types(
+            tuple(x.function_type for x in val), tuple))
+    return hit[1]
+
+
 _POINTERS = {}
 
 
@@ -90,32 +113,33 @@ def _pointers(key, make):
     return hit
 
 
-def gear_callables(args, with_jvp: bool):
+def gear_callables(args, with_jvp: bool, args_type=None):
     """(rhs, jvp, events, event_grad, on_event) of the gear for ``args`` as function pointers.
 
     Compiled (or loaded from the cache) on first use per argument type and model
     kind (:func:`gearbif.kernels.gear.kernels_for`); ``with_jvp=False`` gives
-    :func:`gearbif.kernels.noop.no_jvp` for the Jacobian product.
+    :func:`gearbif.kernels.noop.no_jvp` for the Jacobian product. ``args_type``
+    is ``typeof(args)`` when the caller has it.
     """
-    args_type = typeof(args)
+    args_type = typeof(args) if args_type is None else args_type
+    kind = gk.kernels_for(args)
 
     def make():
-        kind = gk.kernels_for(args)
         jvp = kind.jvp if with_jvp else noop.no_jvp
         fns = (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
-        return tuple(FunctionPointer(f, s) for f, s in zip(fns, system_signatures(args_type)))
-    return _pointers(("system", args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED),
-                     make)
+        return PointerTuple(FunctionPointer(f, s)
+                            for f, s in zip(fns, system_signatures(args_type)))
+    return _pointers(("system", args_type, bool(with_jvp), kind is gk.CONDENSED), make)
 
 
-def gear_pair(args, method: int):
+def gear_pair(args, method: int, args_type=None):
     """(step, error_norm, dense_coeffs) of the pair ``method`` (a METHOD_* code) as pointers."""
-    args_type = typeof(args)
+    args_type = typeof(args) if args_type is None else args_type
 
     def make():
         mod = PAIR_MODULES[int(method)]
         fns = (mod.step, mod.error_norm, mod.dense_coeffs)
-        return tuple(FunctionPointer(f, s) for f, s in zip(fns, pair_signatures(args_type)))
+        return PointerTuple(FunctionPointer(f, s) for f, s in zip(fns, pair_signatures(args_type)))
     return _pointers(("pair", args_type, int(method)), make)
 
 
@@ -144,15 +168,15 @@ def _prepare(args, with_jvp, method, arg_values):
     a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
     compiles the callables and the pair; it is then loaded from the cache.
     """
-    key = (typeof(args), bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
-    if key in _PREPARED:
-        return gear_callables(args, with_jvp), gear_pair(args, method)
-    ahead = compile_ahead.start(integrate, _ready_types(args, arg_values))
-    system = gear_callables(args, with_jvp)
-    pair = gear_pair(args, method)
-    ahead.finish()
-    _PREPARED.add(key)
-    return system, pair
+    args_type = typeof(args)
+    key = (args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
+    if key not in _PREPARED:
+        ahead = compile_ahead.start(integrate, _ready_types(args, arg_values))
+        gear_callables(args, with_jvp, args_type)
+        gear_pair(args, method, args_type)
+        ahead.finish()
+        _PREPARED.add(key)
+    return gear_callables(args, with_jvp, args_type), gear_pair(args, method, args_type)
 
 
 def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
