@@ -22,7 +22,7 @@ from gearbif.model import reference as R
 from gearbif.model.casefile import load_case, validate_case
 from gearbif.model.gear_model import build_model
 
-from kernel_calls import kernel_mode, kernel_rhs  # noqa: E402
+from kernel_calls import dispatched, kernel_jac, kernel_mode, kernel_rhs  # noqa: E402
 
 RHS_RTOL = 1e-10        # the reference solves for z_f with its own (dense) Jacobian
 FD_RTOL = 1e-6
@@ -60,7 +60,7 @@ def model_of(name):
 
 def kernel_events(args, tau, y, mode, nev):
     out = np.empty(nev)
-    gk.gear_events(float(tau), np.ascontiguousarray(y), mode, args, out)
+    gk.kernels_for(args).events(float(tau), np.ascontiguousarray(y), mode, args, out)
     return out
 
 
@@ -220,3 +220,23 @@ def test_the_field_is_continuous_across_a_contact_change():
     a, c = kernel_rhs(args, tau, y0, mode), kernel_rhs(args, tau, y0, other)
     if model.arrays.cswitch[m] == 0.0:
         assert np.max(np.abs(a - c)) <= 1e-7 * np.max(np.abs(a))
+
+
+@pytest.mark.parametrize("condensed", [False, True])
+def test_run_time_branching_kernels_agree_with_the_kind_kernels(condensed):
+    """gear_rhs / gear_jacobian (both kinds compiled, chosen at run time) = the kind's kernels.
+
+    The integrator receives the kind's kernels (:func:`gearbif.kernels.gear.kernels_for`);
+    generic callers and scipy get the branching ones. Same bodies, so agreement to
+    round-off (fastmath may reorder sums differently in the two compilations).
+    """
+    model = model_of("ring-rotation") if condensed else build_model(
+        load_case("masoumi2015-translational"))
+    assert (gk.kernels_for(model.args(*RUN[:2])) is gk.CONDENSED) == condensed
+    f, T, tau = RUN
+    args = model.args(f, T)
+    for y, mode in states(model, 4, seed=91):
+        f_kind, J_kind = kernel_rhs(args, tau, y, mode), kernel_jac(args, tau, y, mode)
+        f_any, J_any = dispatched(args, tau, y, mode)
+        np.testing.assert_allclose(f_any, f_kind, rtol=1e-12, atol=1e-12 * np.max(np.abs(f_kind)))
+        np.testing.assert_allclose(J_any, J_kind, rtol=1e-12, atol=1e-12 * np.max(np.abs(J_kind)))

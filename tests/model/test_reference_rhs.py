@@ -346,7 +346,7 @@ def test_event_gradient_matches_finite_differences(name, p, pattern):
 
     def events(t, yy):
         out = np.empty(nev)
-        gk.gear_events(float(t), np.ascontiguousarray(yy), mode, args, out)
+        gk.kernels_for(args).events(float(t), np.ascontiguousarray(yy), mode, args, out)
         return out
 
     h0 = events(tau, y)
@@ -363,7 +363,7 @@ def test_event_gradient_matches_finite_differences(name, p, pattern):
     for i in range(nev):
         if b[i // 2] == 0.0:
             continue   # linear meshes: constant event functions that never fire
-        gk.gear_event_grad(i, float(tau), np.ascontiguousarray(y), mode, args, grad)
+        gk.kernels_for(args).event_grad(i, float(tau), np.ascontiguousarray(y), mode, args, grad)
         fd = np.empty(n2 + 1)
         for j in range(n2):
             e = np.zeros(n2)
