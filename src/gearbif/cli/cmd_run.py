@@ -38,9 +38,9 @@ def register(subparsers) -> None:
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: gearbif-run-<case name>)")
     parser.add_argument("--quick", action="store_true",
-                        help="coarser grids and shorter records (a first look: about two "
-                             "minutes of CPU, 75 s on 2 free cores, up to 2 minutes on shared "
-                             "ones, once the kernels are compiled)")
+                        help="coarser grids and shorter records (a first look: about a "
+                             "minute on 2 free cores, up to two on shared ones, once the "
+                             "kernels are compiled)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="processes computing at once (default: the cores available; 1: in "
                              "this process)")
