@@ -98,3 +98,17 @@ def test_the_second_process_writes_the_cache(tmp_path, rot_model):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600, env=env, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[1, 0]", out.stderr[-2000:]
+
+
+def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
+    """Ctrl-C or an error in this process stops the second one instead of leaving it running."""
+    from numba import types
+    sig = (types.int64, types.int64, types.float64, types.float64[::1], types.int64[::1],
+           typeof(rot_model.args(1800.0, rot_model.case.sun_torque)))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    handle = compile_ahead.AheadCompilation(compile_ahead.spawn(gk.gear_on_event, sig, env))
+    process = handle.process
+    handle.cancel()
+    assert handle.process is None and process.returncode is not None
+    assert handle.finish() is False

@@ -58,16 +58,29 @@ class AheadCompilation:
     process: subprocess.Popen | None
 
     def finish(self, timeout: float = WAIT_SECONDS) -> bool:
-        """Wait for the second process; True when it ended normally (the cache then holds the kernel)."""
+        """Wait for the second process; True when it ended normally (the cache then holds the kernel).
+
+        Interrupted while waiting (Ctrl-C), or after ``timeout`` seconds, it stops the
+        second process instead.
+        """
         if self.process is None:
             return False
         try:
             return self.process.wait(timeout=timeout) == 0
         except subprocess.TimeoutExpired:
+            self.cancel()
+            return False
+        except BaseException:
+            self.cancel()
+            raise
+        finally:
+            self.process = None
+
+    def cancel(self) -> None:
+        """Stop the second process (this one then compiles by itself)."""
+        if self.process is not None:
             self.process.kill()
             self.process.wait()
-            return False
-        finally:
             self.process = None
 
 

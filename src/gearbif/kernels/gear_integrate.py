@@ -172,8 +172,12 @@ def _prepare(args, with_jvp, method, arg_values):
     key = (args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
     if key not in _PREPARED:
         ahead = compile_ahead.start(integrate, _ready_types(args, arg_values))
-        gear_callables(args, with_jvp, args_type)
-        gear_pair(args, method, args_type)
+        try:
+            gear_callables(args, with_jvp, args_type)
+            gear_pair(args, method, args_type)
+        except BaseException:
+            ahead.cancel()
+            raise
         ahead.finish()
         _PREPARED.add(key)
     return gear_callables(args, with_jvp, args_type), gear_pair(args, method, args_type)
