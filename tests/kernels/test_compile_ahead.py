@@ -29,12 +29,9 @@ def rot_model():
     return build_model(load_case("masoumi2015-rotational"))
 
 
-def _flow_values(model, args):
-    """What integrate_gear receives after ``args`` for a short flow (as gear_flow passes it)."""
-    y0 = model.equilibrium_state()
-    r = gear_flow(model, args, y0, 0.0, 0.01, rtol=1e-8, atol=1e-14)
-    assert r.ok
-    return y0
+def _run_a_flow(model, args):
+    """A short flow, so that the gear kernels are compiled (or loaded) in this process."""
+    assert gear_flow(model, args, model.equilibrium_state(), 0.0, 0.01, rtol=1e-8, atol=1e-14).ok
 
 
 @pytest.mark.parametrize("with_v", [False, True])
@@ -58,7 +55,7 @@ def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
 
 def test_nothing_is_started_for_a_compiled_kernel(rot_model):
     args = rot_model.args(1800.0, rot_model.case.sun_torque)
-    _flow_values(rot_model, args)
+    _run_a_flow(rot_model, args)
     sig = next(iter(gk.rhs_full.overloads))
     assert compile_ahead.start(gk.rhs_full, sig).process is None
     assert compile_ahead.AheadCompilation(None).finish() is False

@@ -39,8 +39,8 @@ from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_
 
 # The kernels of one kind of model: "_full" on all coordinates, "_condensed" with
 # coordinates condensed quasi-statically. A command compiles only the kind of its
-# model (``kernels_for``); the ``gear_*`` kernels further below branch at run time
-# and compile both (generic callers, scipy, tests).
+# model (``kernels_for``); the ``gear_*`` kernels further below choose between the
+# two at run time and compile both (generic callers, scipy).
 
 @cached_kernel(fastmath=FAST)
 def rhs_full(t, y, mode, args, out):
@@ -161,51 +161,44 @@ def event_values_condensed(ts, ys, modes, args, out):
         events_condensed(ts[p], ys[p], modes[p], args, out[p])
 
 
-@cached_kernel(fastmath=FAST)
+@cached_kernel
 def gear_rhs(t, y, mode, args, out):
     """Vector field dy/dtau of the gear model (see module docstring).
 
     With condensed coordinates (``G.fast``) the state holds the slow ones
     only; see :mod:`gearbif.kernels.gear_condense`.
     """
-    G, par, work = args
-    if G.fast.shape[0] > 0:
-        gc.rhs_condensed(t, y, mode, G, par, work, out)
-        return
-    gf._rhs_full(t, y, mode, G, par, work, out)
+    if args[0].fast.shape[0] > 0:
+        rhs_condensed(t, y, mode, args, out)
+    else:
+        rhs_full(t, y, mode, args, out)
 
 
-@cached_kernel(fastmath=FAST)
+@cached_kernel
 def gear_jvp(t, y, mode, args, V, out):
     """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`gear_full._jvp_full`)."""
-    G, par, work = args
-    if G.fast.shape[0] > 0:
-        gc.jvp_condensed(t, mode, G, par, work, V, out)
-        return
-    gf._jvp_full(t, mode, G, par, work, V, out)
-
+    if args[0].fast.shape[0] > 0:
+        jvp_condensed(t, y, mode, args, V, out)
+    else:
+        jvp_full(t, y, mode, args, V, out)
 
 
 @cached_kernel
 def gear_events(t, y, mode, args, out):
     """h_{2m} = D_m - b_m, h_{2m+1} = D_m + b_m; linear meshes give constant 1."""
-    G, par, work = args
-    if G.fast.shape[0] > 0:
-        gc.events_condensed(t, y, mode, G, par, work, out)
-        return
-    gf._events_full(t, y, mode, G, par, work, out)
-
+    if args[0].fast.shape[0] > 0:
+        events_condensed(t, y, mode, args, out)
+    else:
+        events_full(t, y, mode, args, out)
 
 
 @cached_kernel
 def gear_event_grad(i, t, y, mode, args, grad):
     """Gradient of event i: dh/dy (2n) and dh/dtau (last entry)."""
-    G, par, work = args
-    if G.fast.shape[0] > 0:
-        gc.event_grad_condensed(i, t, y, mode, G, par, work, grad)
-        return
-    gf._event_grad_full(i, t, mode, G, par, work, grad)
-
+    if args[0].fast.shape[0] > 0:
+        event_grad_condensed(i, t, y, mode, args, grad)
+    else:
+        event_grad_full(i, t, y, mode, args, grad)
 
 
 @cached_kernel
@@ -218,12 +211,10 @@ def gear_mode_from_state(t, y, args, mode):
     state is iterated to a consistent one from all meshes in drive contact
     (at most 4 nm + 1 rounds; the last one is kept).
     """
-    G, par, work = args
-    if G.fast.shape[0] > 0:
-        gc.mode_condensed(t, y, G, par, work, mode)
-        return
-    gf._mode_full(t, y, G, par, work, mode)
-
+    if args[0].fast.shape[0] > 0:
+        mode_from_state_condensed(t, y, args, mode)
+    else:
+        mode_from_state_full(t, y, args, mode)
 
 
 @cached_kernel
