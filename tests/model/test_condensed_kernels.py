@@ -240,3 +240,38 @@ def test_run_time_branching_kernels_agree_with_the_kind_kernels(condensed):
         f_any, J_any = dispatched(args, tau, y, mode)
         np.testing.assert_allclose(f_any, f_kind, rtol=1e-12, atol=1e-12 * np.max(np.abs(f_kind)))
         np.testing.assert_allclose(J_any, J_kind, rtol=1e-12, atol=1e-12 * np.max(np.abs(J_kind)))
+
+
+def _full_model(name):
+    key = name + ":full"
+    if key not in MODELS:
+        MODELS[key] = build_model(CASES[name][0])
+    return MODELS[key]
+
+
+@pytest.mark.parametrize("kind", ["full", "condensed"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_one_column_jacobian_product_matches_the_dense_jacobian(name, kind):
+    """The one-column path of the Jacobian product (a Lyapunov verdict's tangent
+    vector) gives the columns of J V from the many-column path, in every
+    contact state: drive side, separated and back side, with switched mesh
+    damping in the user case."""
+    model = model_of(name) if kind == "condensed" else _full_model(name)
+    f, T, tau = RUN
+    args = model.args(f, T)
+    jvp = gk.kernels_for(args).jvp
+    rng = np.random.default_rng(5)
+    modes_seen = set()
+    for y, mode in states(model, 6, seed=3):
+        modes_seen.update(int(s) for s in mode)
+        V = rng.standard_normal((y.size, 3))
+        JV = np.empty_like(V)
+        jvp(float(tau), y, mode, args, V, JV)
+        scale = np.max(np.abs(JV), axis=0)
+        for j in range(3):
+            col = np.empty((y.size, 1))
+            jvp(float(tau), y, mode, args, np.ascontiguousarray(V[:, j:j + 1]), col)
+            assert np.max(np.abs(col[:, 0] - JV[:, j])) <= 1e-13 * scale[j], (name, kind, j)
+        np.testing.assert_allclose(kernel_jac(args, tau, y, mode) @ V, JV, rtol=0,
+                                   atol=1e-13 * float(np.max(scale)))
+    assert modes_seen == {-1, 0, 1}

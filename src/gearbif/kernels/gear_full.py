@@ -69,6 +69,9 @@ def _jvp_full(t, mode, G, par, work, V, out):
     """
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
+    if V.shape[1] == 1:
+        _jvp_one_column(mode, G, par, work, nh, V, out)
+        return
     f = par[0]
     n = G.minv.shape[0]
     ncol = V.shape[1]
@@ -120,6 +123,46 @@ def _jvp_full(t, mode, G, par, work, V, out):
         o = out[n + i]
         for q in range(ncol):
             o[q] *= sc
+
+
+@cached_kernel(inline="always")
+def _jvp_one_column(mode, G, par, work, nh, V, out):
+    """:func:`_jvp_full` for one column (one tangent vector: the Lyapunov verdicts).
+
+    The same sums in the order of :func:`_rhs_full`, on scalars: the general
+    path's BLAS call and row updates cost more than the whole product here
+    (0.53 against 0.9 us on the translational paper case). Harmonics in work.
+    """
+    f = par[0]
+    n = G.minv.shape[0]
+    inv_f2 = 1.0 / (f * f)
+    for i in range(n):
+        sk = 0.0
+        for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
+            sk += G.kb_val[p] * V[G.kb_col[p], 0]
+        sc = 0.0
+        for j in range(n):
+            sc += G.c[i, j] * V[n + j, 0]
+        out[n + i, 0] = sk + f * sc
+    for m in range(G.kbar.shape[0]):
+        if not (mode[m] != 0 or G.b[m] == 0.0):
+            continue
+        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
+        r = 0.0
+        for j in range(6):
+            r += G.w[m, j] * V[G.idx[m, j], 0]
+        r *= k
+        cf = G.cswitch[m] * f
+        if cf != 0.0:
+            v = 0.0
+            for j in range(6):
+                v += G.w[m, j] * V[n + G.idx[m, j], 0]
+            r += cf * v
+        for j in range(6):
+            out[n + G.idx[m, j], 0] += r * G.w[m, j]
+    for i in range(n):
+        out[i, 0] = V[n + i, 0]
+        out[n + i, 0] *= -G.minv[i] * inv_f2
 
 
 @cached_kernel(inline="always")
