@@ -347,3 +347,26 @@ def test_a_fifo_is_not_written_to_or_read(cli, tmp_path):
     assert "exists and is not a regular file" in cli.refused(*sweep, "--out", str(fifo))
     assert "not a regular file" in cli.refused("report", str(fifo), "--out",
                                                str(tmp_path / "r.html"))
+
+
+def test_numbas_first_class_function_notice_is_not_reported(cli, monkeypatch):
+    """numba flags the integrator's function pointers as experimental whenever it compiles
+    (a cold start): not a warning about the user's run, so not printed."""
+    import warnings
+
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+
+    from gearbif.cli import cmd_cases
+
+    real = cmd_cases.run
+
+    def compiling(args):
+        warnings.warn("\x1b[1mFirst-class function type feature is experimental\x1b[0m",
+                      NumbaExperimentalFeatureWarning)
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+        return real(args)
+
+    monkeypatch.setattr(cmd_cases, "run", compiling)
+    status, out, err = cli.run("cases")
+    assert status == 0 and out
+    assert err == "gearbif: warning: RuntimeWarning: overflow encountered in multiply\n"

@@ -53,6 +53,31 @@ def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
     assert ahead == tuple(typeof(x) for x in (*system, args, *values, pair))
 
 
+def test_the_lyapunov_kernel_compiled_ahead_is_the_one_called(rot_model):
+    """The Benettin kernel is compiled from the integrator's declared pointer type while
+    the integrator itself is compiled elsewhere: that type must be the compiled
+    integrator's, or the call would compile the kernel a second time."""
+    from gearbif.analysis.lyapunov import gear_lyapunov
+    from gearbif.kernels.lyapunov import benettin_qr
+
+    res = gear_lyapunov(rot_model, 1800.0, m=1, transient_periods=1, periods=12, align_periods=2)
+    assert res.status == "ok"
+    y0 = rot_model.equilibrium_state()
+    n = y0.size
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    ctrl = rk.step_control("dop853", 1e-8, 1e-14, n)
+    values = gi._probe_values(y0, np.ones(rot_model.n_mesh, dtype=np.int64), ctrl,
+                              np.zeros(2 * rot_model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    ready = gi._ready_types(args, values)
+    assert rk.integrate.overloads[ready].signature.return_type == gi.INTEGRATE_RETURN
+    declared = gi.integrator_type(ready)
+    gear_kernels = [sig for sig in benettin_qr.overloads if sig[0] == declared]
+    assert len(gear_kernels) == 1
+    assert not [sig for sig in benettin_qr.overloads
+                if sig[1:] == gear_kernels[0][1:] and sig[0] != declared]
+
+
 def test_nothing_is_started_for_a_compiled_kernel(rot_model):
     args = rot_model.args(1800.0, rot_model.case.sun_torque)
     _run_a_flow(rot_model, args)

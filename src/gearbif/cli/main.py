@@ -133,6 +133,9 @@ def _one_line(exc: BaseException) -> str:
     return printable(" | ".join(line.strip() for line in text.splitlines() if line.strip()))
 
 
+_FIRST_CLASS_NOTICE = ".*First-class function type feature is experimental"
+
+
 def _report_warnings(caught) -> None:
     """Warnings of a successful run, one line each (the same message once)."""
     seen = set()
@@ -170,6 +173,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # after an error only the error's one line is printed
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("default")
+            # numba's notice on the first-class functions the integrator is built on
+            # (kernels.gear_integrate): a design choice, not the user's concern
+            warnings.filterwarnings("ignore", message=_FIRST_CLASS_NOTICE)
             status = int(args.handler(args) or 0)
         _report_warnings(caught)
         return status

@@ -161,20 +161,51 @@ def _ready_types(args, arg_values):
 _PREPARED = set()
 
 
+#: The integrator's return type, ``(t_end, y_end, status, n_events)``: with it the type of
+#: the integrator as a function pointer is known before it is compiled (:func:`_prepare`).
+INTEGRATE_RETURN = types.Tuple((_f8, _v, _i8, _i8))
+
+
+def integrator_type(ready_types):
+    """numba type of the integrator as a function pointer for the argument types ``ready_types``."""
+    return types.FunctionType(INTEGRATE_RETURN(*ready_types))
+
+
+def _benettin_types(ready_types):
+    """Argument types of :func:`benettin_qr_gear`'s kernel call, from the integrator's.
+
+    The integrator as a pointer (:func:`integrator_type`), the gear callables and
+    args, the kernel's own arguments as its callers pass them (Python floats and
+    ints, contiguous arrays; ``ctrl`` of the integrator's type), the pair.
+    """
+    ctrl = ready_types[6 + 5]
+    own = (_f8, _f8, _v, _iv, _m, _f8, _i8, _i8, ctrl, _iv, _v, _m, _m, _m, _iv)
+    return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
+
+
 def _prepare(args, with_jvp, method, arg_values):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
     a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
-    compiles the callables and the pair; it is then loaded from the cache.
+    compiles the callables and the pair; it is then loaded from the cache. While
+    the second process works, this one would wait: it compiles meanwhile what
+    the verdicts, continuation and Lyapunov commands call next, the Jacobian
+    product and the Lyapunov kernel (:func:`benettin_qr_gear`, from the
+    integrator's pointer type alone, :func:`integrator_type`), so that a first
+    command compiles them in time it would otherwise spend waiting.
     """
     args_type = typeof(args)
     key = (args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
     if key not in _PREPARED:
-        ahead = compile_ahead.start(integrate, _ready_types(args, arg_values))
+        ready = _ready_types(args, arg_values)
+        ahead = compile_ahead.start(integrate, ready)
         try:
             gear_callables(args, with_jvp, args_type)
             gear_pair(args, method, args_type)
+            if ahead.process is not None:
+                gear_callables(args, True, args_type)
+                benettin_qr.compile(_benettin_types(ready))
         except BaseException:
             ahead.cancel()
             raise

@@ -1,0 +1,125 @@
+"""The main job, ``gearbif run CASE --quick``, timed and its verdicts compared point by point.
+
+Every run is a fresh ``python -m gearbif.cli run CASE --quick`` on one source
+tree, with caches of its own (``NUMBA_CACHE_DIR``, ``GEARBIF_CACHE_DIR``) that
+persist between its runs. The first run of each tree fills them (its wall time
+is printed as *first*: with empty caches it includes compiling the kernels);
+the ``--repeat`` measured runs follow, the trees taking turns, so that a change
+of the machine's load affects them alike. Printed per tree: the best and median
+wall time, the run's own timings from ``run.json`` (sweep done, map done, all
+computed, report, as seconds after the computation began), the ratio to the
+issue's 20 s target and to the first tree, and whether every verdict (regime,
+period and symmetry of the 34 sweep and 36 map points) is the same as in the
+first tree's first run.
+
+``--compare SRC`` adds another tree (a checkout of an earlier commit:
+``git worktree add /tmp/before <commit>`` and ``--compare /tmp/before/src``).
+
+Usage::
+
+    python benchmarks/bench_main_job.py [--repeat 2] [--compare SRC] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+TARGET_SECONDS = 20.0
+"""``gearbif run masoumi2015-translational --quick`` once compiled (issue 13)."""
+
+
+def verdicts(out: Path) -> dict:
+    """(regime, period, symmetry) of every sweep and map point of the run in ``out``."""
+    found = {}
+    for line in (out / "sweep.checkpoint.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if "verdict" in row:
+            v = row["verdict"]
+            found[("sweep", row["direction"], row["mesh_frequency_hz"])] = (
+                v["regime"], v["period"], v["symmetry"])
+    for path in sorted((out / "map" / "points").glob("*.json")):
+        v = json.loads(path.read_text())["verdict"]
+        found[("map", path.stem)] = (v["regime"], v["period"], v["symmetry"])
+    return found
+
+
+def run_job(src: Path, caches: Path, out: Path, case: str, workers: int) -> dict:
+    """Wall seconds, ``run.json`` timings and verdicts of one quick main job on ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(caches / "numba"),
+           "GEARBIF_CACHE_DIR": str(caches / "gearbif")}
+    argv = [sys.executable, "-m", "gearbif.cli", "run", case, "--quick", "--out", str(out),
+            "--no-progress", "--workers", str(workers)]
+    load = os.getloadavg()[0]
+    wall = time.perf_counter()
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - wall
+    if proc.returncode != 0:
+        raise SystemExit(f"bench_main_job: {' '.join(argv)} failed:\n{proc.stderr[-3000:]}")
+    timings = json.loads((out / "run.json").read_text())["timings"]
+    return {"wall": wall, "load": load, "timings": timings, "verdicts": verdicts(out)}
+
+
+def summary(found: dict) -> str:
+    counts = Counter(f"{part} {'period %d' % p if r == 'periodic' else r}"
+                     for (part, *_), (r, p, _s) in found.items())
+    return ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="masoumi2015-translational")
+    ap.add_argument("--repeat", type=int, default=2, help="measured runs per tree")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--compare", type=Path, help="another source tree, measured the same way")
+    a = ap.parse_args()
+    if a.repeat < 1 or a.workers < 1:
+        print("bench_main_job: --repeat and --workers must be >= 1", file=sys.stderr)
+        return 2
+    trees = [SRC] + ([a.compare.resolve()] if a.compare else [])
+    with tempfile.TemporaryDirectory(prefix="gearbif-main-job-") as tmp:
+        tmp = Path(tmp)
+        first = [run_job(src, tmp / f"caches{k}", tmp / f"first{k}", a.case, a.workers)
+                 for k, src in enumerate(trees)]
+        runs = [[] for _ in trees]
+        for i in range(a.repeat):
+            for k, src in enumerate(trees):
+                runs[k].append(run_job(src, tmp / f"caches{k}", tmp / f"run{k}_{i}", a.case,
+                                       a.workers))
+    reference = first[0]["verdicts"]
+    print(f"gearbif run {a.case} --quick, {a.workers} workers, {os.cpu_count()} cores; "
+          f"wall seconds; the run's timings after the computation began")
+    best0 = min(r["wall"] for r in runs[0])
+    for k, src in enumerate(trees):
+        walls = [r["wall"] for r in runs[k]]
+        best = min(runs[k], key=lambda r: r["wall"])
+        t = best["timings"]
+        same = all(r["verdicts"] == reference for r in [first[k], *runs[k]])
+        label = "this tree" if k == 0 else f"compare ({src})"
+        print(f"{label}:")
+        loads = ", ".join(f"{r['load']:.2f}" for r in runs[k])
+        print(f"  first run {first[k]['wall']:.1f} s (load average {first[k]['load']:.2f}); "
+              f"measured runs {', '.join(f'{w:.1f}' for w in walls)} s (load average {loads})")
+        print(f"  best {min(walls):.1f} s, median {statistics.median(walls):.1f} s: sweep done "
+              f"{t.get('sweep', float('nan')):.1f}, map done {t.get('map', float('nan')):.1f}, "
+              f"all computed {t.get('computation', float('nan')):.1f}, report "
+              f"{t.get('report', float('nan')):.1f} s")
+        print(f"  best / target {TARGET_SECONDS:.0f} s: {min(walls) / TARGET_SECONDS:.2f}"
+              + ("" if k == 0 else f"; best / this tree's best: {min(walls) / best0:.2f}"))
+        print(f"  verdicts: {summary(best['verdicts'])}; "
+              f"{'the same' if same else 'NOT the same'} as this tree's first run at all "
+              f"{len(reference)} points")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
