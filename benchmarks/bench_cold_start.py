@@ -12,9 +12,11 @@ own, from ``getrusage``) and the ratio of the wall time to the baseline:
   variational equations (adds the Jacobian product);
 * ``gearbif simulate masoumi2015-translational --mesh-frequency 3000 --transient 2
   --periods 1``, ``gearbif continue masoumi2015-translational --from 7500 --to
-  7450 --max-steps 1`` and ``gearbif lyapunov masoumi2015-translational
+  7450 --max-steps 1``, ``gearbif lyapunov masoumi2015-translational
   --mesh-frequency 3000 --transient 2 --periods 2 --exponents 2`` (the Benettin
-  kernel, as the regime verdicts of ``classify``, ``sweep`` and ``map``): short
+  kernel) and ``gearbif classify masoumi2015-translational --mesh-frequency 3000
+  --transient 2 --max-periods 100 --record-periods 2`` (a verdict: a plain
+  transient first, then the Benettin kernel, as in ``sweep``, ``map`` and ``run``): short
   runs, so that the cold wall time is the time to the first result, almost all of
   it before the computation begins; cold - warm is what the empty cache costs.
 
@@ -22,7 +24,8 @@ own, from ``getrusage``) and the ratio of the wall time to the baseline:
 checkout of an earlier commit: ``git worktree add /tmp/before <commit>`` and
 ``--compare /tmp/before/src``), prints the ratios, and times the warm kernels of
 both trees: a 200-period DOP853 flow and a 20-period monodromy (V = I) of the
-translational case at 8500 Hz, best of ``--repeat`` in CPU seconds, so that a
+translational case at 8500 Hz and 200 periods of lambda_1 with one tangent vector
+at 5000 Hz (the verdicts' evidence), best of ``--repeat`` in CPU seconds, so that a
 faster start is not paid for by slower integration.
 
 Usage::
@@ -82,6 +85,13 @@ for periods, V0 in ((200.0, None), (20.0, np.eye(y0.size))):
         r = gear_flow(model, args, y0, 0.0, periods, rtol=1e-9, atol=atol, V0=V0)
         best = min(best, time.process_time() - t)
     out += [best, int(r.counters[2])]
+from gearbif.analysis.lyapunov import gear_lyapunov
+best = np.inf
+for _ in range(int(sys.argv[1])):
+    t = time.process_time()
+    r = gear_lyapunov(model, 5000.0, m=1, transient_periods=0, periods=200, align_periods=10)
+    best = min(best, time.process_time() - t)
+out += [best, int(r.counters["steps"])]
 print(*out)
 """
 
@@ -92,6 +102,9 @@ COMMANDS = {
                  "--max-steps", "1", "--no-progress"],
     "lyapunov": ["lyapunov", "masoumi2015-translational", "--mesh-frequency", "3000",
                  "--transient", "2", "--periods", "2", "--exponents", "2"],
+    "classify": ["classify", "masoumi2015-translational", "--mesh-frequency", "3000",
+                 "--transient", "2", "--max-periods", "100", "--record-periods", "2",
+                 "--no-progress"],
 }
 
 
@@ -141,7 +154,7 @@ def measure(trees: list[Path], repeat: int, tmp: Path) -> list[dict]:
 
 
 def warm_kernels(trees: list[Path], repeat: int, tmp: Path) -> list[tuple[float, ...]]:
-    """(plain CPU s, plain steps, monodromy CPU s, monodromy steps) of each tree's warm kernels.
+    """(CPU s, steps) of each tree's warm plain flow, monodromy and Lyapunov run, flattened.
 
     Best of ``repeat`` rounds in which the trees take turns (one process each).
     """
@@ -155,7 +168,8 @@ def warm_kernels(trees: list[Path], repeat: int, tmp: Path) -> list[tuple[float,
             if best[k] is None:
                 best[k] = out
             else:
-                best[k] = (min(best[k][0], out[0]), out[1], min(best[k][2], out[2]), out[3])
+                best[k] = tuple(min(b, o) if i % 2 == 0 else o
+                                for i, (b, o) in enumerate(zip(best[k], out)))
     return best
 
 
@@ -207,7 +221,9 @@ def main() -> int:
     print(f"  warm kernels (best of {opts.repeat}, CPU): 200-period flow "
           f"{kn[0]:.3f} s vs {ko[0]:.3f} s (ratio {kn[0] / ko[0]:.2f}, steps {kn[1]:.0f} vs "
           f"{ko[1]:.0f}); 20-period monodromy {kn[2]:.3f} s vs {ko[2]:.3f} s (ratio "
-          f"{kn[2] / ko[2]:.2f}, steps {kn[3]:.0f} vs {ko[3]:.0f})")
+          f"{kn[2] / ko[2]:.2f}, steps {kn[3]:.0f} vs {ko[3]:.0f}); 200 periods of lambda_1 "
+          f"(one tangent vector) at 5000 Hz {kn[4]:.3f} s vs {ko[4]:.3f} s (ratio "
+          f"{kn[4] / ko[4]:.2f}, steps {kn[5]:.0f} vs {ko[5]:.0f})")
     return 0
 
 

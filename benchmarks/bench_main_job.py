@@ -6,7 +6,9 @@ persist between its runs. The first run of each tree fills them (its wall time
 is printed as *first*: with empty caches it includes compiling the kernels);
 the ``--repeat`` measured runs follow, the trees taking turns, so that a change
 of the machine's load affects them alike. Printed per tree: the best and median
-wall time, the run's own timings from ``run.json`` (sweep done, map done, all
+wall time, the CPU seconds of its processes (polled from /proc every 0.1 s: the
+last tenth of a second of a process can be missed), the run's own timings from
+``run.json`` (sweep done, map done, all
 computed, report, as seconds after the computation began), the ratio to the
 issue's 20 s target and to the first tree, and whether every verdict (regime,
 period and symmetry of the 34 sweep and 36 map points) is the same as in the
@@ -53,20 +55,54 @@ def verdicts(out: Path) -> dict:
     return found
 
 
+def _tree_cpu(root: int, seen: dict) -> None:
+    """Record in ``seen`` the CPU seconds so far of ``root`` and its descendants (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    parent, cpu = {}, {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(entry.name)] = int(fields[1])
+        cpu[int(entry.name)] = (int(fields[11]) + int(fields[12])) / tick
+    for pid in cpu:
+        p = pid
+        while p > 1 and p != root:
+            p = parent.get(p, 0)
+        if p == root:
+            seen[pid] = max(seen.get(pid, 0.0), cpu[pid])
+
+
 def run_job(src: Path, caches: Path, out: Path, case: str, workers: int) -> dict:
-    """Wall seconds, ``run.json`` timings and verdicts of one quick main job on ``src``."""
+    """Wall and CPU seconds, ``run.json`` timings and verdicts of one quick main job on ``src``.
+
+    CPU: of the run's process tree (the command, its workers and the compiling
+    process), polled every 0.1 s; nan where /proc is missing.
+    """
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(caches / "numba"),
            "GEARBIF_CACHE_DIR": str(caches / "gearbif")}
     argv = [sys.executable, "-m", "gearbif.cli", "run", case, "--quick", "--out", str(out),
             "--no-progress", "--workers", str(workers)]
     load = os.getloadavg()[0]
+    seen: dict = {}
+    polled = Path("/proc/self/stat").exists()
     wall = time.perf_counter()
-    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - wall
-    if proc.returncode != 0:
-        raise SystemExit(f"bench_main_job: {' '.join(argv)} failed:\n{proc.stderr[-3000:]}")
+    with tempfile.TemporaryFile("w+") as log:
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=log, text=True)
+        while proc.poll() is None:
+            if polled:
+                _tree_cpu(proc.pid, seen)
+            time.sleep(0.1)
+        wall = time.perf_counter() - wall
+        if proc.returncode != 0:
+            log.seek(0)
+            raise SystemExit(f"bench_main_job: {' '.join(argv)} failed:\n{log.read()[-3000:]}")
     timings = json.loads((out / "run.json").read_text())["timings"]
-    return {"wall": wall, "load": load, "timings": timings, "verdicts": verdicts(out)}
+    cpu = sum(seen.values()) if polled else float("nan")
+    return {"wall": wall, "cpu": cpu, "load": load, "timings": timings, "verdicts": verdicts(out)}
 
 
 def summary(found: dict) -> str:
@@ -109,6 +145,8 @@ def main() -> int:
         loads = ", ".join(f"{r['load']:.2f}" for r in runs[k])
         print(f"  first run {first[k]['wall']:.1f} s (load average {first[k]['load']:.2f}); "
               f"measured runs {', '.join(f'{w:.1f}' for w in walls)} s (load average {loads})")
+        cpus = ", ".join(f"{r['cpu']:.1f}" for r in runs[k])
+        print(f"  CPU seconds of the run's processes: {cpus}")
         print(f"  best {min(walls):.1f} s, median {statistics.median(walls):.1f} s: sweep done "
               f"{t.get('sweep', float('nan')):.1f}, map done {t.get('map', float('nan')):.1f}, "
               f"all computed {t.get('computation', float('nan')):.1f}, report "

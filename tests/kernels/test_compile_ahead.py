@@ -134,3 +134,17 @@ def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
     handle.cancel()
     assert handle.process is None and process.returncode is not None
     assert handle.finish() is False
+
+
+def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
+    saved = set(gi._COLD_EXTRAS)
+    assert saved == {"jacobian_product", "lyapunov"}       # the default: what verdicts need
+    try:
+        gi.compile_while_waiting("jacobian_product")
+        assert gi._COLD_EXTRAS == {"jacobian_product"}
+        gi.compile_while_waiting()
+        assert not gi._COLD_EXTRAS
+        with pytest.raises(ValueError, match="unknown kernels"):
+            gi.compile_while_waiting("everything")
+    finally:
+        gi.compile_while_waiting(*saved)

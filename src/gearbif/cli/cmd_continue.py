@@ -243,7 +243,10 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.continuation import diagram_graph, to_graphml, to_json
     from gearbif.io.results import atomic_write, dumps_json, save_json
     from gearbif.model.casefile import load_case
+    from gearbif.kernels.gear_integrate import compile_while_waiting
     from gearbif.model.gear_model import build_model
+
+    compile_while_waiting("jacobian_product")    # shooting's monodromies; no Lyapunov kernel
 
     _check(args)
     case = with_condensation(load_case(args.case), args)

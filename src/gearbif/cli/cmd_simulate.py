@@ -205,8 +205,10 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.integrate.simulate import simulate
     from gearbif.io.results import dumps_json, save_json, save_result, simulation_summary
     from gearbif.model.casefile import load_case
+    from gearbif.kernels.gear_integrate import compile_while_waiting
     from gearbif.model.gear_model import build_model
 
+    compile_while_waiting()      # a simulation calls neither the Jacobian product nor Benettin's kernel
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
     check_outputs(args)

@@ -183,17 +183,39 @@ def _benettin_types(ready_types):
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
-def _prepare(args, with_jvp, method, arg_values):
+#: What a cold first call compiles while the second process compiles the integrator
+#: (:func:`_prepare`); :func:`compile_while_waiting` chooses.
+_COLD_EXTRAS = {"jacobian_product", "lyapunov"}
+
+
+def compile_while_waiting(*kernels: str) -> None:
+    """Choose what a cold start compiles while it waits for the integrator (:func:`_prepare`).
+
+    ``"jacobian_product"`` (continuation, shooting, verdicts, Lyapunov exponents) and
+    ``"lyapunov"`` (the verdicts' and ``gearbif lyapunov``'s kernel, with the Jacobian
+    product) by default; a command that only simulates passes nothing, so that its
+    own cold start is not lengthened by kernels it never calls.
+    """
+    unknown = set(kernels) - {"jacobian_product", "lyapunov"}
+    if unknown:
+        raise ValueError(f"compile_while_waiting: unknown kernels {sorted(unknown)}")
+    _COLD_EXTRAS.clear()
+    _COLD_EXTRAS.update(kernels)
+
+
+def _prepare(args, with_jvp, method, arg_values, lyapunov=False):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
     a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
     compiles the callables and the pair; it is then loaded from the cache. While
     the second process works, this one would wait: it compiles meanwhile what
-    the verdicts, continuation and Lyapunov commands call next, the Jacobian
-    product and the Lyapunov kernel (:func:`benettin_qr_gear`, from the
-    integrator's pointer type alone, :func:`integrator_type`), so that a first
-    command compiles them in time it would otherwise spend waiting.
+    the verdicts, continuation and Lyapunov commands call next
+    (:func:`compile_while_waiting`), the Jacobian product and the Lyapunov
+    kernel (:func:`benettin_qr_gear`, from the integrator's pointer type alone,
+    :func:`integrator_type`; always when ``lyapunov``, the call being that
+    kernel's), so that a first command compiles them in time it would otherwise
+    spend waiting.
     """
     args_type = typeof(args)
     key = (args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
@@ -204,8 +226,10 @@ def _prepare(args, with_jvp, method, arg_values):
             gear_callables(args, with_jvp, args_type)
             gear_pair(args, method, args_type)
             if ahead.process is not None:
-                gear_callables(args, True, args_type)
-                benettin_qr.compile(_benettin_types(ready))
+                if lyapunov or _COLD_EXTRAS:
+                    gear_callables(args, True, args_type)
+                if lyapunov or "lyapunov" in _COLD_EXTRAS:
+                    benettin_qr.compile(_benettin_types(ready))
         except BaseException:
             ahead.cancel()
             raise
@@ -259,7 +283,7 @@ def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discar
     method as a simulation (``ctrl.method``).
     """
     values = _probe_values(y0, mode, ctrl, ev_direction, counters)
-    system, pair = _prepare(args, True, ctrl.method, values)
+    system, pair = _prepare(args, True, ctrl.method, values, lyapunov=True)
     integrator = _integrator_pointer(system, args, values, pair)
     return benettin_qr(integrator, *system, args, t0, transient, y0, mode, Q, chunk, n_chunks,
                        n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks, counters,
