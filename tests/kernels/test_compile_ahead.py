@@ -137,8 +137,10 @@ def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
 
 
 def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
+    # the default is what the verdicts need; a command run in this process (the CLI
+    # tests) may have chosen otherwise since
+    assert gi.DEFAULT_COLD_EXTRAS == {"jacobian_product", "lyapunov"}
     saved = set(gi._COLD_EXTRAS)
-    assert saved == {"jacobian_product", "lyapunov"}       # the default: what verdicts need
     try:
         gi.compile_while_waiting("jacobian_product")
         assert gi._COLD_EXTRAS == {"jacobian_product"}

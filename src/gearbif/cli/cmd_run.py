@@ -27,20 +27,19 @@ def register(subparsers) -> None:
                     "distinct regime; everything saved with provenance and summarised in "
                     "DIR/report.html. Sweep, map, continuation and examples share one pool "
                     "of worker processes. With --quick, once the numba kernels are compiled, "
-                    "the run computes about 110-130 CPU seconds: measured 94-113 s of wall "
-                    "time on a 2-core machine shared with other jobs, about a minute expected "
-                    "with both cores free; the first run of a fresh install also compiles and "
-                    "caches the "
-                    "kernels (about 80 s more). Without --quick the grids are finer and the "
-                    "run takes several times longer.")
+                    "the run computes about 70-80 CPU seconds: measured 39-56 s of wall time "
+                    "on an idle 2-core machine, longer when other jobs share it; the first "
+                    "run of a fresh install also compiles and caches the kernels (about 25 s "
+                    "more). Without --quick the grids are finer and the run takes several "
+                    "times longer.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     add_condense_option(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: gearbif-run-<case name>)")
     parser.add_argument("--quick", action="store_true",
-                        help="coarser grids and shorter records (a first look: about a "
-                             "minute on 2 free cores, up to two on shared ones, once the "
-                             "kernels are compiled)")
+                        help="coarser grids and shorter records (a first look: under a "
+                             "minute on 2 free cores once the kernels are compiled, longer "
+                             "on shared ones)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="processes computing at once (default: the cores available; 1: in "
                              "this process)")

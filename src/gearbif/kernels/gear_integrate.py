@@ -178,14 +178,16 @@ def _benettin_types(ready_types):
     args, the kernel's own arguments as its callers pass them (Python floats and
     ints, contiguous arrays; ``ctrl`` of the integrator's type), the pair.
     """
+    # ready_types: the five callables, args, then t0, t1, y0, mode, V, ctrl, ... and the pair
     ctrl = ready_types[6 + 5]
     own = (_f8, _f8, _v, _iv, _m, _f8, _i8, _i8, ctrl, _iv, _v, _m, _m, _m, _iv)
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
 #: What a cold first call compiles while the second process compiles the integrator
-#: (:func:`_prepare`); :func:`compile_while_waiting` chooses.
-_COLD_EXTRAS = {"jacobian_product", "lyapunov"}
+#: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
+DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov"})
+_COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 
 
 def compile_while_waiting(*kernels: str) -> None:
@@ -196,7 +198,7 @@ def compile_while_waiting(*kernels: str) -> None:
     product) by default; a command that only simulates passes nothing, so that its
     own cold start is not lengthened by kernels it never calls.
     """
-    unknown = set(kernels) - {"jacobian_product", "lyapunov"}
+    unknown = set(kernels) - DEFAULT_COLD_EXTRAS
     if unknown:
         raise ValueError(f"compile_while_waiting: unknown kernels {sorted(unknown)}")
     _COLD_EXTRAS.clear()
