@@ -245,17 +245,19 @@ def test_run_time_branching_kernels_agree_with_the_kind_kernels(condensed):
 def _full_model(name):
     key = name + ":full"
     if key not in MODELS:
-        MODELS[key] = build_model(CASES[name][0])
+        case = load_case(name) if name == "masoumi2015-rotational" else CASES[name][0]
+        MODELS[key] = build_model(case)
     return MODELS[key]
 
 
-@pytest.mark.parametrize("kind", ["full", "condensed"])
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name, kind", [(name, kind) for name in CASES
+                                        for kind in ("full", "condensed")]
+                         + [("masoumi2015-rotational", "full")])
 def test_one_column_jacobian_product_matches_the_dense_jacobian(name, kind):
     """The one-column path of the Jacobian product (a Lyapunov verdict's tangent
     vector) gives the columns of J V from the many-column path, in every
     contact state: drive side, separated and back side, with switched mesh
-    damping in the user case."""
+    damping in the user case; on both paper cases."""
     model = model_of(name) if kind == "condensed" else _full_model(name)
     f, T, tau = RUN
     args = model.args(f, T)
