@@ -79,7 +79,8 @@ def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
         "s = [rk.integrate.stats, gear.rhs_full.stats, gear.events_full.stats]\n"
         "print(json.dumps({'ok': bool(r.ok), 'hits': [sum(x.cache_hits.values()) for x in s],"
         " 'misses': [sum(x.cache_misses.values()) for x in s],"
-        " 'jvp': len(gear.jvp_full.signatures) + len(gear.gear_jvp.signatures),"
+        " 'jvp': len(gear.jvp_full.signatures) + len(gear.jvp_one_full.signatures)"
+        " + len(gear.gear_jvp.signatures),"
         " 'condensed': len(gear.rhs_condensed.signatures) + len(gear.gear_rhs.signatures)}))\n")
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -90,6 +91,28 @@ def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
     assert rec == {"ok": True, "hits": [1, 1, 1], "misses": [0, 0, 0], "jvp": 0,
                    "condensed": 0}, \
         out.stderr[-2000:]
+
+
+def test_a_lyapunov_run_with_one_vector_compiles_only_the_one_column_product(rot_model):
+    """One tangent vector takes the one-column Jacobian product, a kernel of its own: a
+    process that only computes lambda_1 never compiles (nor loads) the many-column one."""
+    from gearbif.analysis.lyapunov import gear_lyapunov
+
+    assert gear_lyapunov(rot_model, 1800.0, m=1, transient_periods=1, periods=12,
+                         align_periods=2).status == "ok"
+    code = (
+        "import json, gearbif\n"
+        "from gearbif.analysis.lyapunov import gear_lyapunov\n"
+        "from gearbif.kernels import gear\n"
+        "m = gearbif.build_model(gearbif.load_case('masoumi2015-rotational'))\n"
+        "r = gear_lyapunov(m, 1800.0, m=1, transient_periods=1, periods=12, align_periods=2)\n"
+        "print(json.dumps([r.status, len(gear.jvp_one_full.signatures),"
+        " len(gear.jvp_full.signatures) + len(gear.gear_jvp.signatures)]))\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["GEARBIF_COMPILE_AHEAD"] = "0"      # nothing compiled ahead "while waiting"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, env=env, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == ["ok", 1, 0], out.stderr[-2000:]
 
 
 def test_one_cached_flow_step_follows_the_current_vector_field(rot_model):

@@ -48,7 +48,7 @@ def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
     ahead = gi._ready_types(args, values)
     # the very specialisation the flow compiled (or loaded), not a near miss
     assert ahead in rk.integrate.overloads
-    system = gi.gear_callables(args, with_v)
+    system = gi.gear_callables(args, y0.size if with_v else 0)
     pair = gi.gear_pair(args, ctrl.method)
     assert ahead == tuple(typeof(x) for x in (*system, args, *values, pair))
 

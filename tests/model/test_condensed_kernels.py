@@ -261,19 +261,23 @@ def test_one_column_jacobian_product_matches_the_dense_jacobian(name, kind):
     model = model_of(name) if kind == "condensed" else _full_model(name)
     f, T, tau = RUN
     args = model.args(f, T)
-    jvp = gk.kernels_for(args).jvp
+    kernels = gk.kernels_for(args)
     rng = np.random.default_rng(5)
     modes_seen = set()
     for y, mode in states(model, 6, seed=3):
         modes_seen.update(int(s) for s in mode)
         V = rng.standard_normal((y.size, 3))
         JV = np.empty_like(V)
-        jvp(float(tau), y, mode, args, V, JV)
+        kernels.jvp(float(tau), y, mode, args, V, JV)
         scale = np.max(np.abs(JV), axis=0)
         for j in range(3):
+            Vj = np.ascontiguousarray(V[:, j:j + 1])
             col = np.empty((y.size, 1))
-            jvp(float(tau), y, mode, args, np.ascontiguousarray(V[:, j:j + 1]), col)
+            kernels.jvp_one(float(tau), y, mode, args, Vj, col)
             assert np.max(np.abs(col[:, 0] - JV[:, j])) <= 1e-13 * scale[j], (name, kind, j)
+            dispatched_col = np.empty((y.size, 1))
+            gk.gear_jvp(float(tau), y, mode, args, Vj, dispatched_col)   # the same kernel
+            np.testing.assert_array_equal(dispatched_col, col)
         np.testing.assert_allclose(kernel_jac(args, tau, y, mode) @ V, JV, rtol=0,
                                    atol=1e-13 * float(np.max(scale)))
     assert modes_seen == {-1, 0, 1}

@@ -70,6 +70,20 @@ def jvp_condensed(t, y, mode, args, V, out):
     gc.jvp_condensed(t, mode, G, par, work, V, out)
 
 
+@cached_kernel(fastmath=FAST)
+def jvp_one_full(t, y, mode, args, V, out):
+    """:func:`gear_jvp` for one column (V: (2n, 1)) of a model without condensed coordinates."""
+    G, par, work = args
+    gf._jvp_one_column(t, mode, G, par, work, V, out)
+
+
+@cached_kernel(fastmath=FAST)
+def jvp_one_condensed(t, y, mode, args, V, out):
+    """:func:`gear_jvp` for one column of a model with condensed coordinates."""
+    G, par, work = args
+    gc.jvp_one_condensed(t, mode, G, par, work, V, out)
+
+
 @cached_kernel
 def events_full(t, y, mode, args, out):
     """:func:`gear_events` of a model without condensed coordinates."""
@@ -176,9 +190,20 @@ def gear_rhs(t, y, mode, args, out):
 
 @cached_kernel
 def gear_jvp(t, y, mode, args, V, out):
-    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`gear_full._jvp_full`)."""
+    """out = J V with J = d(gear_rhs)/dy (exact for the given contact state; see :func:`gear_full._jvp_full`).
+
+    One column takes the one-column product (``jvp_one_*``), as the integrator's
+    callables do (:func:`gearbif.kernels.gear_integrate.gear_callables`), so that
+    both give the same numbers.
+    """
+    one = V.shape[1] == 1
     if args[0].fast.shape[0] > 0:
-        jvp_condensed(t, y, mode, args, V, out)
+        if one:
+            jvp_one_condensed(t, y, mode, args, V, out)
+        else:
+            jvp_condensed(t, y, mode, args, V, out)
+    elif one:
+        jvp_one_full(t, y, mode, args, V, out)
     else:
         jvp_full(t, y, mode, args, V, out)
 
@@ -270,15 +295,18 @@ def jacobian_of_state(t, y, args, mode, out):
     gear_jacobian(t, y, mode, args, out)
 
 
-#: The kernels of one kind of model, as :func:`kernels_for` returns them.
+#: The kernels of one kind of model, as :func:`kernels_for` returns them; ``jvp`` takes
+#: any number of columns, ``jvp_one`` exactly one (a tangent vector: faster, and a
+#: kernel of its own so that a command compiles only the product it calls).
 GearKernels = namedtuple("GearKernels", ["rhs", "jvp", "events", "event_grad", "on_event",
-                                         "mode_from_state", "mesh_quantities", "event_values"])
+                                         "mode_from_state", "mesh_quantities", "event_values",
+                                         "jvp_one"])
 
 FULL = GearKernels(rhs_full, jvp_full, events_full, event_grad_full, gear_on_event,
-                   mode_from_state_full, mesh_quantities_full, event_values_full)
+                   mode_from_state_full, mesh_quantities_full, event_values_full, jvp_one_full)
 CONDENSED = GearKernels(rhs_condensed, jvp_condensed, events_condensed, event_grad_condensed,
                         gear_on_event, mode_from_state_condensed, mesh_quantities_condensed,
-                        event_values_condensed)
+                        event_values_condensed, jvp_one_condensed)
 
 
 def kernels_for(args) -> GearKernels:

@@ -309,11 +309,10 @@ def rhs_condensed(t, y, mode, G, par, work, out):
 
 
 @cached_kernel(fastmath=FAST, inline="always")
-def jvp_condensed(t, mode, G, par, work, V, out):
-    """out = J V of the reduced field (V: 2 ns rows)."""
+def _expanded_columns(t, mode, G, par, work, V):
+    """(Vf, Of, nh): the columns V (2 ns rows) expanded to all coordinates, and room for J Vf."""
     nh = max(G.kc.shape[1], G.ec.shape[1])
     n = G.minv.shape[0]
-    ns = G.slow.shape[0]
     nf = G.fast.shape[0]
     ncol = V.shape[1]
     _harmonics(t, work, nh)
@@ -324,12 +323,35 @@ def jvp_condensed(t, mode, G, par, work, V, out):
     Vf = np.empty((2 * n, ncol))
     Of = np.empty((2 * n, ncol))
     expand_columns(G, mode, work, nh, V, Vf, A, X)
-    gf._jvp_full(t, mode, G, par, work[:base_offset(G, nh)], Vf, Of)
+    return Vf, Of, nh
+
+
+@cached_kernel(inline="always")
+def _slow_rows(G, Of, out):
+    """out = the slow coordinates' rows of Of (positions, then velocities)."""
+    n = G.minv.shape[0]
+    ns = G.slow.shape[0]
     for i in range(ns):
         a, b, c, d = out[i], Of[G.slow[i]], out[ns + i], Of[n + G.slow[i]]
-        for q in range(ncol):
+        for q in range(out.shape[1]):
             a[q] = b[q]
             c[q] = d[q]
+
+
+@cached_kernel(fastmath=FAST, inline="always")
+def jvp_condensed(t, mode, G, par, work, V, out):
+    """out = J V of the reduced field (V: 2 ns rows)."""
+    Vf, Of, nh = _expanded_columns(t, mode, G, par, work, V)
+    gf._jvp_full(t, mode, G, par, work[:base_offset(G, nh)], Vf, Of)
+    _slow_rows(G, Of, out)
+
+
+@cached_kernel(fastmath=FAST, inline="always")
+def jvp_one_condensed(t, mode, G, par, work, V, out):
+    """:func:`jvp_condensed` for one column (:func:`gearbif.kernels.gear_full._jvp_one_column`)."""
+    Vf, Of, nh = _expanded_columns(t, mode, G, par, work, V)
+    gf._jvp_one_column(t, mode, G, par, work[:base_offset(G, nh)], Vf, Of)
+    _slow_rows(G, Of, out)
 
 
 @cached_kernel(inline="always")

@@ -69,9 +69,6 @@ def _jvp_full(t, mode, G, par, work, V, out):
     """
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
-    if V.shape[1] == 1:
-        _jvp_one_column(mode, G, par, work, nh, V, out)
-        return
     f = par[0]
     n = G.minv.shape[0]
     ncol = V.shape[1]
@@ -126,13 +123,17 @@ def _jvp_full(t, mode, G, par, work, V, out):
 
 
 @cached_kernel(inline="always")
-def _jvp_one_column(mode, G, par, work, nh, V, out):
+def _jvp_one_column(t, mode, G, par, work, V, out):
     """:func:`_jvp_full` for one column (one tangent vector: the Lyapunov verdicts).
 
-    The same sums in the order of :func:`_rhs_full`, on scalars: the general
+    The same sums in the order of :func:`_rhs_full`, on scalars: the many-column
     path's BLAS call and row updates cost more than the whole product here
-    (0.53 against 0.9 us on the translational paper case). Harmonics in work.
+    (0.44 against 0.9 us on the translational paper case). A kernel of its own
+    (:func:`gearbif.kernels.gear.jvp_one_full`), so that a command compiles only
+    the products it calls.
     """
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    _harmonics(t, work, nh)
     f = par[0]
     n = G.minv.shape[0]
     inv_f2 = 1.0 / (f * f)

@@ -16,8 +16,9 @@ record (:mod:`gearbif.kernels.gear_struct`) the warm integration is as fast as
 before, with bit-identical steps.
 
 Runs without variational equations get a Jacobian product that does nothing
-(:func:`gearbif.kernels.noop.no_jvp`), so that a simulation never compiles
-:func:`gearbif.kernels.gear.gear_jvp`.
+(:func:`gearbif.kernels.noop.no_jvp`), so that a simulation never compiles a
+Jacobian product; runs with one tangent vector get the one-column product
+(``jvp_one``), runs with more the many-column one, each compiled only when used.
 """
 
 import numpy as np
@@ -113,23 +114,26 @@ def _pointers(key, make):
     return hit
 
 
-def gear_callables(args, with_jvp: bool, args_type=None):
+def gear_callables(args, jvp_columns: int, args_type=None):
     """(rhs, jvp, events, event_grad, on_event) of the gear for ``args`` as function pointers.
 
     Compiled (or loaded from the cache) on first use per argument type and model
-    kind (:func:`gearbif.kernels.gear.kernels_for`); ``with_jvp=False`` gives
-    :func:`gearbif.kernels.noop.no_jvp` for the Jacobian product. ``args_type``
-    is ``typeof(args)`` when the caller has it.
+    kind (:func:`gearbif.kernels.gear.kernels_for`). The Jacobian product is the
+    one for ``jvp_columns`` tangent columns: for 0,
+    :func:`gearbif.kernels.noop.no_jvp`; for 1, the one-column product
+    (``jvp_one``, a Lyapunov run with one vector); for more, the many-column
+    one. ``args_type`` is ``typeof(args)`` when the caller has it.
     """
     args_type = typeof(args) if args_type is None else args_type
     kind = gk.kernels_for(args)
+    columns = min(int(jvp_columns), 2)
 
     def make():
-        jvp = kind.jvp if with_jvp else noop.no_jvp
+        jvp = (noop.no_jvp, kind.jvp_one, kind.jvp)[columns]
         fns = (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
         return PointerTuple(FunctionPointer(f, s)
                             for f, s in zip(fns, system_signatures(args_type)))
-    return _pointers(("system", args_type, bool(with_jvp), kind is gk.CONDENSED), make)
+    return _pointers(("system", args_type, columns, kind is gk.CONDENSED), make)
 
 
 def gear_pair(args, method: int, args_type=None):
@@ -193,10 +197,11 @@ _COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 def compile_while_waiting(*kernels: str) -> None:
     """Choose what a cold start compiles while it waits for the integrator (:func:`_prepare`).
 
-    ``"jacobian_product"`` (continuation, shooting, verdicts, Lyapunov exponents) and
-    ``"lyapunov"`` (the verdicts' and ``gearbif lyapunov``'s kernel, with the Jacobian
-    product) by default; a command that only simulates passes nothing, so that its
-    own cold start is not lengthened by kernels it never calls.
+    ``"jacobian_product"`` (the many-column product: monodromies of shooting and
+    continuation) and ``"lyapunov"`` (the Lyapunov kernel with the one-column
+    product: the verdicts' evidence) by default; a command that only simulates
+    passes nothing, so that its own cold start is not lengthened by kernels it
+    never calls.
     """
     unknown = set(kernels) - DEFAULT_COLD_EXTRAS
     if unknown:
@@ -205,7 +210,7 @@ def compile_while_waiting(*kernels: str) -> None:
     _COLD_EXTRAS.update(kernels)
 
 
-def _prepare(args, with_jvp, method, arg_values, lyapunov=False):
+def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
@@ -220,16 +225,19 @@ def _prepare(args, with_jvp, method, arg_values, lyapunov=False):
     spend waiting.
     """
     args_type = typeof(args)
-    key = (args_type, bool(with_jvp), gk.kernels_for(args) is gk.CONDENSED, int(method))
+    columns = min(int(jvp_columns), 2)
+    key = (args_type, columns, gk.kernels_for(args) is gk.CONDENSED, int(method))
     if key not in _PREPARED:
         ready = _ready_types(args, arg_values)
         ahead = compile_ahead.start(integrate, ready)
         try:
-            gear_callables(args, with_jvp, args_type)
+            gear_callables(args, columns, args_type)
             gear_pair(args, method, args_type)
             if ahead.process is not None:
-                if lyapunov or _COLD_EXTRAS:
-                    gear_callables(args, True, args_type)
+                if "lyapunov" in _COLD_EXTRAS:
+                    gear_callables(args, 1, args_type)
+                if "jacobian_product" in _COLD_EXTRAS:
+                    gear_callables(args, 2, args_type)
                 if lyapunov or "lyapunov" in _COLD_EXTRAS:
                     benettin_qr.compile(_benettin_types(ready))
         except BaseException:
@@ -237,7 +245,7 @@ def _prepare(args, with_jvp, method, arg_values, lyapunov=False):
             raise
         ahead.finish()
         _PREPARED.add(key)
-    return gear_callables(args, with_jvp, args_type), gear_pair(args, method, args_type)
+    return gear_callables(args, columns, args_type), gear_pair(args, method, args_type)
 
 
 def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
@@ -250,7 +258,7 @@ def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_d
     """
     values = (t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction, ev_terminal,
               ev_t, ev_index, ev_sign, counters)
-    system, pair = _prepare(args, V.shape[1] > 0, ctrl.method, values)
+    system, pair = _prepare(args, V.shape[1], ctrl.method, values)
     return integrate(*system, args, *values, pair)
 
 
@@ -285,7 +293,7 @@ def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discar
     method as a simulation (``ctrl.method``).
     """
     values = _probe_values(y0, mode, ctrl, ev_direction, counters)
-    system, pair = _prepare(args, True, ctrl.method, values, lyapunov=True)
+    system, pair = _prepare(args, Q.shape[1], ctrl.method, values, lyapunov=True)
     integrator = _integrator_pointer(system, args, values, pair)
     return benettin_qr(integrator, *system, args, t0, transient, y0, mode, Q, chunk, n_chunks,
                        n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks, counters,
