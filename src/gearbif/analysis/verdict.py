@@ -7,7 +7,17 @@ jitted forced system), so the same inputs give the same verdict everywhere.
 
 The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDynamics`)
 ---------------------------------------------------------------------------------------
-1. **Transient** of ``transient_periods`` forcing periods from the start state.
+1. **Transient** of ``transient_periods`` forcing periods from the start state,
+   in flow blocks of ``early_orbit_periods``. Once a block's samples repeat
+   with a period k to ``on_orbit`` of the state scale, steps 2 and 3 are
+   tried once, for k alone: a stable orbit proven there, with the trajectory
+   within ``on_orbit`` of it after the approach, is the verdict, and the rest
+   of the transient is not integrated (a chained sweep or map point, which
+   starts near its attractor, settles in tens of periods). Any other outcome
+   (unstable orbits are left alone here) goes on with the transient to its
+   full length, the attempt's periods counted in it, and then the pipeline
+   as if the attempt had not been made. Samples that never repeat (chaos, a
+   torus, a slow approach) get exactly the whole transient.
 2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
    samples and the first increments of :math:`\\lambda_1`.
 3. **Periodic by proof.** The periods k <= k_max after which (and after every
@@ -48,7 +58,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -192,6 +202,26 @@ def _candidates(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -
     return found[:opts.max_candidates]
 
 
+def _settled_period(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> list[int]:
+    r"""The period the samples already repeat with, to ``on_orbit`` of the state scale: [k] or [].
+
+    The smallest k <= k_max with :math:`\|x_{i+k} - x_i\| \le` ``on_orbit`` times
+    the scale for each of the last ten returns (fewer when the samples are
+    short). The early attempt of the transient (step 1) shoots only for it: a
+    trajectory still on its way (whose samples may seem to return after a
+    beat period) is left to the whole transient instead of costing a Newton
+    solve for a long period.
+    """
+    n = states.shape[0]
+    tol = opts.on_orbit * dyn.scale(states[-1])
+    for k in range(1, min(opts.thresholds.k_max, n - 1) + 1):
+        m = min(10, n - k)
+        d = np.linalg.norm(states[n - m:] - states[n - m - k:n - k], axis=1)
+        if float(np.max(d)) <= tol:
+            return [k]
+    return []
+
+
 def _block_candidates(run: "_Run", sec: SectionEvidence) -> list[int]:
     """The periods to shoot for after a block: the section's period, or, once lambda_1 is
     negative (the trajectory converges) while the samples do not repeat yet, the periods
@@ -250,6 +280,9 @@ class _Run:
         self.failure: str | None = None
         self.orbit_x0: np.ndarray | None = None
         self._section_x: np.ndarray | None = None
+        #: an attempt within the transient: only a stable orbit the trajectory is on counts
+        self.early = False
+        self.transient = 0       # periods integrated before the evidence
 
     def advance(self, periods: int, tangent: bool) -> bool:
         blk = self.dyn.advance(periods, tangent)
@@ -336,9 +369,11 @@ class _Run:
                 ev = _orbit_evidence(dyn, orbit, d0, d1, approach,
                                      expected=mu ** (approach // k))
                 self.orbit = ev
-                if ev.proves_periodic(self.th):
+                if ev.proves_periodic(self.th) and (not self.early or d1 <= self.opts.on_orbit):
                     self.orbit_x0 = np.asarray(orbit.x0, dtype=float)
                     return True
+            elif self.early:
+                continue    # the whole transient comes first: unstable orbits are left alone
             else:
                 ev = _orbit_evidence(dyn, orbit, d0)
                 self.unstable.append(ev)
@@ -381,17 +416,64 @@ class _Run:
         self.reset()
 
 
+def _early_orbit(dyn: ForcedDynamics, opts: VerdictOptions, say):
+    """Step 1: the transient, cut short by a stable periodic orbit proven on the way.
+
+    Flow blocks of ``early_orbit_periods``; after each, when the samples
+    repeat with a period to ``on_orbit`` (:func:`_settled_period`), the probe
+    and shooting of steps 2-3 are tried for that period alone. Returns
+    ``(run, rest, done)``: ``run`` the decided (or failed) run, else None with
+    the periods of the transient still to integrate and those done.
+    """
+    total = opts.transient_periods
+    early = opts.early_orbit_periods
+    done = 0
+    if not (opts.shooting and 0 < early < total):
+        return None, total, 0
+    tried = False
+    while total - done > early:
+        blk = dyn.advance(early, tangent=False)
+        done += blk.states.shape[0]
+        if not blk.ok:
+            run = _Run(dyn, opts)
+            run.failure, run.transient = f"transient: {blk.message}", done
+            return run, 0, done
+        if tried:
+            continue
+        k = _settled_period(blk.states, dyn, opts)
+        if not k:
+            continue
+        # settled: steps 2-3 for that period; any other outcome goes on with the transient
+        tried = True
+        say(0, opts.max_periods, "probe")
+        run = _Run(dyn, opts)
+        run.early, run.transient = True, done
+        if not run.advance(opts.probe_periods, tangent=True):
+            return run, 0, done
+        if run.shoot(k):
+            run.evidence()
+            return run, 0, done
+        if run.failure is not None:
+            return run, 0, done
+        done += run.used
+    return None, max(total - done, 0), done
+
+
 def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=None):
     """Run the pipeline (module docstring) on a dynamics object: (Decision, _Run).
 
     ``progress``: optional callable ``progress(periods_used, budget, text)``.
     """
     opts = opts or VerdictOptions()
-    run = _Run(dyn, opts)
     th = opts.thresholds
     say = progress or (lambda *a: None)
-    if opts.transient_periods:
-        blk = dyn.advance(opts.transient_periods, tangent=False)
+    run, transient, done = _early_orbit(dyn, opts, say)
+    if run is not None:
+        return (run.decide(run.orbit, final=True) if run.failure is None else None), run
+    run = _Run(dyn, opts)
+    run.transient = done + transient
+    if transient:
+        blk = dyn.advance(transient, tangent=False)
         if not blk.ok:
             run.failure = f"transient: {blk.message}"
             return None, run
@@ -430,7 +512,8 @@ def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=Non
 
 
 def _budget(dyn: ForcedDynamics, run: _Run, wall: float) -> dict:
-    return {**dyn.counters, "evidence_periods": int(run.used), "push_offs": int(run.pushes),
+    return {**dyn.counters, "transient_periods": int(run.transient),
+            "evidence_periods": int(run.used), "push_offs": int(run.pushes),
             "shooting_attempts": len(run.tried), "wall_seconds": time.perf_counter() - wall}
 
 

@@ -20,6 +20,7 @@ class VerdictOptions:
     """Budgets and tolerances of the verdict pipeline (module docstring for each stage)."""
 
     transient_periods: int = 200
+    early_orbit_periods: int = 50
     probe_periods: int = 50
     block_periods: int = 250
     max_periods: int = 4000
@@ -41,7 +42,7 @@ class VerdictOptions:
     thresholds: VerdictThresholds = field(default_factory=VerdictThresholds)
 
     def __post_init__(self):
-        ints = {"transient_periods": 0, "probe_periods": 40, "block_periods": 50,
+        ints = {"transient_periods": 0, "early_orbit_periods": 0, "probe_periods": 40, "block_periods": 50,
                 "max_periods": 0, "align_periods": 0, "section_samples": 50,
                 "max_candidates": 0, "max_push_offs": 0, "record_periods": 1,
                 "samples_per_period": 4, "seed": 0, "n_batches": 2}
