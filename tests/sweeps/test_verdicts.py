@@ -1,9 +1,12 @@
 """Stored verdicts: the checks of a stored verdict and the merging of the chains' verdicts at a point.
 
 The merge rule (docs in :mod:`gearbif.sweeps.verdicts`): two chain points are
-the same attractor when regime, period and symmetry agree and the RMS differs
-by at most 5 % of the larger; a failed point is no attractor; two or more
-decided attractors are coexisting.
+the same attractor when regime, period and symmetry agree and, for periodic
+orbits, the RMS differs by at most 5 % of the larger; chaotic or quasiperiodic
+verdicts are two attractors only when their exponents differ beyond three
+combined standard errors (a finite record's RMS of an irregular response is no
+evidence); a failed point is no attractor; two or more decided attractors are
+coexisting.
 """
 
 from __future__ import annotations
@@ -56,6 +59,28 @@ def test_different_rms_period_or_symmetry_are_coexisting_attractors_each_with_it
         assert down["label"] == verdict_label(other["verdict"])
         assert down["rms"] == other["rms"] and down["reasons"] == ["r"]
         assert down["lyapunov_exponent"] == other["verdict"]["lyapunov"]["exponent"]
+
+
+def test_chaotic_verdicts_are_told_apart_by_their_exponents_not_by_their_rms():
+    # RMS 30 % apart, exponents 10 +- 7.1 apart (within 3 sigma): one attractor
+    a = point("up", 1.0e-5, regime="chaotic", lam=100.0)
+    b = point("down", 1.3e-5, regime="chaotic", lam=110.0)
+    merged = merge_point_verdicts([a, b])
+    assert merged["agree"] and not merged["coexisting"]
+    assert merged["attractors"][0]["rms_by_direction"] == {"up": 1.0e-5, "down": 1.3e-5}
+    # the same RMS, exponents 50 apart (beyond 3 * 7.07): two coexisting attractors
+    c = point("down", 1.0e-5, regime="chaotic", lam=150.0)
+    merged = merge_point_verdicts([a, c])
+    assert merged["coexisting"] and len(merged["attractors"]) == 2
+    # the boundary: 3 sqrt(5^2 + 5^2) = 21.21...
+    assert same_attractor(a, point("down", 1e-5, regime="chaotic", lam=121.2))
+    assert not same_attractor(a, point("down", 1e-5, regime="chaotic", lam=121.3))
+    # tori: lambda_1 = 0 for both, whatever the RMS; no exponent: nothing tells them apart
+    q1, q2 = (point(d, r, regime="quasiperiodic", lam=0.5) for d, r in (("up", 1e-5), ("down", 2e-5)))
+    assert same_attractor(q1, q2)
+    bare = point("down", 3e-5, regime="chaotic")
+    bare["verdict"]["lyapunov"] = None
+    assert same_attractor(a, bare)
 
 
 def test_an_undetermined_chain_disagrees_but_is_not_a_coexisting_attractor():

@@ -12,9 +12,17 @@ Coexisting attractors
 Chains that sweep in opposite directions reach the same operating point from
 different states, so they may land on different attractors (hysteresis). At
 a point visited by several chains, two verdicts describe *the same attractor*
-when their regime, period and symmetry agree and the RMS of the swept
-coordinate differs by at most ``RMS_TOLERANCE`` = 5 % of the larger one
-(:func:`same_attractor`); otherwise each is listed as an attractor of its own,
+when their regime, period and symmetry agree and, for periodic orbits, the RMS
+of the swept coordinate differs by at most ``RMS_TOLERANCE`` = 5 % of the
+larger one (:func:`same_attractor`). A periodic orbit's RMS is a deterministic
+number, so 5 % apart is two orbits. The RMS of a finite record of a chaotic or
+quasiperiodic response is not: on the paper's translational case the RMS of
+sun.u over 50-period windows of one chaotic trajectory varied by 8.5 % (one
+standard deviation) at 8200 Hz, and half of the pairs of windows differed by
+more than 5 % (2.2 % and a tenth of the pairs at 5000 Hz). Such verdicts are
+two attractors only when their exponents lambda_1 differ by more than
+``N_SIGMA_ATTRACTORS`` = 3 combined standard errors; the RMS decides nothing
+there. Otherwise each is listed as an attractor of its own,
 with its own evidence (:func:`merge_point_verdicts`). A failed chain point is
 no attractor. Disagreements that involve ``undetermined`` or ``not_settled``
 verdicts are listed too, but only two or more *decided* attractors (periodic,
@@ -28,7 +36,7 @@ import math
 from ..analysis.verdict_rules import REGIMES
 from . import fields as F
 
-__all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "verdict_record", "verdict_label",
+__all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "N_SIGMA_ATTRACTORS", "verdict_record", "verdict_label",
            "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
            "merge_point_verdicts", "coexisting_attractors", "attractor_text",
            "RepresentativeResponses"]
@@ -37,6 +45,8 @@ SYMMETRIES = ("symmetric", "symmetry broken", "weakly broken", "not applicable")
 DECIDED = ("periodic", "quasiperiodic", "chaotic")
 """Regimes that are a verdict about an attractor (not ``not_settled`` or ``undetermined``)."""
 RMS_TOLERANCE = 0.05
+N_SIGMA_ATTRACTORS = 3.0
+"""Standard errors by which the exponents of two irregular verdicts differ to be two attractors."""
 TIMING_KEYS = ("seconds", "wall_seconds")
 """Budget entries that are wall-clock times (not deterministic: they go to the cost)."""
 
@@ -168,9 +178,25 @@ def check_verdict_options(data, field: str = "verdict"):
 
 # --------------------------------------------------------------------------- attractors
 def same_attractor(a: dict, b: dict, rtol: float = RMS_TOLERANCE) -> bool:
-    """Whether two chain points (``verdict``, ``rms``) describe the same attractor (module doc)."""
-    if verdict_key(a["verdict"]) != verdict_key(b["verdict"]):
+    r"""Whether two chain points (``verdict``, ``rms``) describe the same attractor (module doc).
+
+    Same regime, period and symmetry, and then: for a periodic verdict (or one
+    that decides nothing) the RMS within ``rtol`` of the larger; for a chaotic
+    or quasiperiodic one the exponents within ``N_SIGMA_ATTRACTORS`` combined
+    standard errors, :math:`|\lambda_a - \lambda_b| \le 3\sqrt{\sigma_a^2 + \sigma_b^2}`
+    (a finite record's RMS of an irregular response is no evidence).
+    """
+    key = verdict_key(a["verdict"])
+    if key != verdict_key(b["verdict"]):
         return False
+    if key[0] in ("chaotic", "quasiperiodic"):
+        la, lb = a["verdict"].get("lyapunov") or {}, b["verdict"].get("lyapunov") or {}
+        try:
+            diff = abs(float(la["exponent"]) - float(lb["exponent"]))
+            err = math.hypot(float(la["error"]), float(lb["error"]))
+        except (KeyError, TypeError, ValueError):
+            return True          # no exponents to tell them apart: not two attractors by evidence
+        return not diff > N_SIGMA_ATTRACTORS * err
     ra, rb = a.get("rms"), b.get("rms")
     if ra is None or rb is None:
         return ra is None and rb is None
