@@ -1,6 +1,7 @@
 """The main job, ``gearbif run CASE --quick``, timed and its verdicts compared point by point.
 
-Every run is a fresh ``python -m gearbif.cli run CASE --quick`` on one source
+Every run is a fresh ``python -m gearbif.cli run CASE --quick`` (with
+``--full``: the full job, ``gearbif run CASE``) on one source
 tree, with caches of its own (``NUMBA_CACHE_DIR``, ``GEARBIF_CACHE_DIR``) that
 persist between its runs. The first run of each tree fills them (its wall time
 is printed as *first*: with empty caches it includes compiling the kernels);
@@ -10,16 +11,17 @@ wall time, the CPU seconds of its processes (polled from /proc every 0.1 s: the
 last tenth of a second of a process can be missed), the run's own timings from
 ``run.json`` (sweep done, map done, all
 computed, report, as seconds after the computation began), the ratio to the
-issue's 20 s target and to the first tree, and whether every verdict (regime,
-period and symmetry of the 34 sweep and 36 map points) is the same as in the
-first tree's first run.
+issue's target (20 s quick, 60 s full) and to the first tree, and whether
+every verdict (regime, period and symmetry of the 34 sweep and 36 map points
+of the quick job, 82 and 78 of the full one) is the same as in the first
+tree's first run; the points that differ are listed.
 
 ``--compare SRC`` adds another tree (a checkout of an earlier commit:
 ``git worktree add /tmp/before <commit>`` and ``--compare /tmp/before/src``).
 
 Usage::
 
-    python benchmarks/bench_main_job.py [--repeat 2] [--compare SRC] [--workers 2]
+    python benchmarks/bench_main_job.py [--repeat 2] [--compare SRC] [--workers 2] [--full]
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ from collections import Counter
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-TARGET_SECONDS = 20.0
-"""``gearbif run masoumi2015-translational --quick`` once compiled (issue 13)."""
+TARGET_SECONDS = {"quick": 20.0, "full": 60.0}
+"""``gearbif run masoumi2015-translational [--quick]`` once compiled (issue 13)."""
 
 
 def verdicts(out: Path) -> dict:
@@ -76,16 +78,17 @@ def _tree_cpu(root: int, seen: dict) -> None:
             seen[pid] = max(seen.get(pid, 0.0), cpu[pid])
 
 
-def run_job(src: Path, caches: Path, out: Path, case: str, workers: int) -> dict:
-    """Wall and CPU seconds, ``run.json`` timings and verdicts of one quick main job on ``src``.
+def run_job(src: Path, caches: Path, out: Path, case: str, workers: int,
+            quick: bool = True) -> dict:
+    """Wall and CPU seconds, ``run.json`` timings and verdicts of one main job on ``src``.
 
     CPU: of the run's process tree (the command, its workers and the compiling
     process), polled every 0.1 s; nan where /proc is missing.
     """
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(caches / "numba"),
            "GEARBIF_CACHE_DIR": str(caches / "gearbif")}
-    argv = [sys.executable, "-m", "gearbif.cli", "run", case, "--quick", "--out", str(out),
-            "--no-progress", "--workers", str(workers)]
+    argv = [sys.executable, "-m", "gearbif.cli", "run", case, *(["--quick"] if quick else []),
+            "--out", str(out), "--no-progress", "--workers", str(workers)]
     load = os.getloadavg()[0]
     seen: dict = {}
     polled = Path("/proc/self/stat").exists()
@@ -117,22 +120,25 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2, help="measured runs per tree")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--compare", type=Path, help="another source tree, measured the same way")
+    ap.add_argument("--full", action="store_true", help="the full job instead of --quick")
     a = ap.parse_args()
+    job = "full" if a.full else "quick"
+    target = TARGET_SECONDS[job]
     if a.repeat < 1 or a.workers < 1:
         print("bench_main_job: --repeat and --workers must be >= 1", file=sys.stderr)
         return 2
     trees = [SRC] + ([a.compare.resolve()] if a.compare else [])
     with tempfile.TemporaryDirectory(prefix="gearbif-main-job-") as tmp:
         tmp = Path(tmp)
-        first = [run_job(src, tmp / f"caches{k}", tmp / f"first{k}", a.case, a.workers)
-                 for k, src in enumerate(trees)]
+        first = [run_job(src, tmp / f"caches{k}", tmp / f"first{k}", a.case, a.workers,
+                         not a.full) for k, src in enumerate(trees)]
         runs = [[] for _ in trees]
         for i in range(a.repeat):
             for k, src in enumerate(trees):
                 runs[k].append(run_job(src, tmp / f"caches{k}", tmp / f"run{k}_{i}", a.case,
-                                       a.workers))
+                                       a.workers, not a.full))
     reference = first[0]["verdicts"]
-    print(f"gearbif run {a.case} --quick, {a.workers} workers, {os.cpu_count()} cores; "
+    print(f"gearbif run {a.case}{'' if a.full else ' --quick'}, {a.workers} workers, {os.cpu_count()} cores; "
           f"wall seconds; the run's timings after the computation began")
     best0 = min(r["wall"] for r in runs[0])
     for k, src in enumerate(trees):
@@ -151,11 +157,16 @@ def main() -> int:
               f"{t.get('sweep', float('nan')):.1f}, map done {t.get('map', float('nan')):.1f}, "
               f"all computed {t.get('computation', float('nan')):.1f}, report "
               f"{t.get('report', float('nan')):.1f} s")
-        print(f"  best / target {TARGET_SECONDS:.0f} s: {min(walls) / TARGET_SECONDS:.2f}"
+        print(f"  best / target {target:.0f} s: {min(walls) / target:.2f}"
               + ("" if k == 0 else f"; best / this tree's best: {min(walls) / best0:.2f}"))
         print(f"  verdicts: {summary(best['verdicts'])}; "
               f"{'the same' if same else 'NOT the same'} as this tree's first run at all "
               f"{len(reference)} points")
+        differ = sorted({key for r in [first[k], *runs[k]] for key, v in r["verdicts"].items()
+                         if reference.get(key) != v}, key=str)
+        for key in differ[:12]:
+            seen = sorted({str(r["verdicts"].get(key)) for r in [first[k], *runs[k]]})
+            print(f"    differs at {key}: {reference.get(key)} in the first run, here {', '.join(seen)}")
     return 0
 
 
