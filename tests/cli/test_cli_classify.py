@@ -55,6 +55,8 @@ def test_lyapunov_json_exponents_descending(capsys):
      "--max-periods"),
     (["classify", "masoumi2015-rotational", "--mesh-frequency", "3000", "--rtol", "1e-20"],
      "--rtol"),
+    (["classify", "masoumi2015-rotational", "--mesh-frequency", "3000", "--early-orbit", "-1"],
+     "--early-orbit"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, key):
     proc = subprocess.run([sys.executable, "-m", "gearbif.cli", *argv], capture_output=True,
@@ -62,3 +64,18 @@ def test_bad_input_exits_2_with_one_line(argv, key):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_early_orbit_zero_integrates_the_whole_transient_and_decides_the_same(capsys):
+    argv = ["classify", "masoumi2015-rotational", "--mesh-frequency", "3000", "--json",
+            "--no-progress"]
+    code, early = run_json(argv, capsys)
+    assert code == 0
+    code, whole = run_json(argv + ["--early-orbit", "0"], capsys)
+    assert code == 0
+    assert whole["budget"]["transient_periods"] == 200
+    assert early["budget"]["transient_periods"] < 200          # settled after a block or two
+    assert (early["regime"], early["period"], early["rule"]) == \
+        (whole["regime"], whole["period"], whole["rule"]) == ("periodic", 1, "P")
+    assert early["orbit"]["max_multiplier"] == pytest.approx(whole["orbit"]["max_multiplier"],
+                                                             rel=1e-8)

@@ -37,6 +37,11 @@ def register(subparsers) -> None:
     p.add_argument("--transient", type=int, default=d.transient_periods, metavar="N",
                    help=f"mesh periods integrated first, from the static equilibrium "
                         f"(default {d.transient_periods})")
+    p.add_argument("--early-orbit", type=int, default=d.early_orbit_periods, metavar="N",
+                   help=f"the transient runs in blocks of N periods; once a block repeats "
+                        f"with a period to 1e-3 of the state scale, a stable periodic orbit "
+                        f"proven there ends it (default {d.early_orbit_periods}; 0: always "
+                        f"the whole transient)")
     p.add_argument("--max-periods", type=int, default=d.max_periods, metavar="N",
                    help=f"budget of mesh periods for the evidence after the transient "
                         f"(default {d.max_periods}); when it ends unresolved the verdict is "
@@ -98,6 +103,7 @@ def verdict_options_from(args: argparse.Namespace):
     from gearbif.model.limits import check_rtol
 
     for flag, value, least in (("--transient", args.transient, 0),
+                               ("--early-orbit", args.early_orbit, 0),
                                ("--max-periods", args.max_periods, 0),
                                ("--record-periods", args.record_periods, 1),
                                ("--samples-per-period", args.samples_per_period, 4)):
@@ -106,6 +112,7 @@ def verdict_options_from(args: argparse.Namespace):
     if args.torque is not None and not math.isfinite(args.torque):
         raise CaseError(f"--torque: must be a finite number of N m, got {args.torque}")
     return VerdictOptions(transient_periods=args.transient, max_periods=args.max_periods,
+                          early_orbit_periods=args.early_orbit,
                           record_periods=args.record_periods,
                           samples_per_period=args.samples_per_period, rtol=args.rtol,
                           method=args.method, shooting=not args.no_shooting)

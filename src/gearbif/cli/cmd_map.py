@@ -57,6 +57,10 @@ def register(subparsers) -> None:
     parser.add_argument("--transient", metavar="N", type=int, default=None,
                         help=f"transient mesh periods per point before the evidence "
                              f"(default {v.transient_periods})")
+    parser.add_argument("--early-orbit", metavar="N", type=int, default=None,
+                        help=f"transient blocks of N periods, ended by a stable periodic orbit "
+                             f"proven once a block repeats (default {v.early_orbit_periods}; 0: "
+                             f"always the whole transient)")
     parser.add_argument("--max-periods", metavar="N", type=int, default=None,
                         help=f"evidence budget per point in mesh periods; a point it cannot "
                              f"resolve is undetermined, with the reason (default {v.max_periods})")
@@ -75,7 +79,8 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-_OPTION_FLAGS = {"transient_periods": "transient", "max_periods": "max_periods",
+_OPTION_FLAGS = {"transient_periods": "transient", "early_orbit_periods": "early_orbit",
+                 "max_periods": "max_periods",
                  "record_periods": "periods", "samples_per_period": "samples_per_period",
                  "rtol": "rtol"}
 """Verdict options (``MapOptions.verdict``) set by the command line."""
