@@ -60,12 +60,19 @@ def document(case: str, reference, scan, options: VerdictOptions, say=print) -> 
         "Q quasiperiodic, S/D not settled, N periodic by the samples, U undetermined).",
         "",
         f"Case as shipped: T_s = {model.case.sun_torque:g} N m; linear natural frequencies "
-        f"{freqs} Hz. Budget per point: {options.transient_periods} transient mesh periods, at "
-        f"most {options.max_periods} periods of evidence, then {options.record_periods} recorded "
+        f"{freqs} Hz. Budget per point: {options.transient_periods} transient mesh periods (in "
+        f"blocks of {options.early_orbit_periods}, ended by a stable periodic orbit proven once a "
+        f"block repeats), at most {options.max_periods} periods of evidence, then "
+        f"{options.record_periods} recorded "
         f"periods; sign of λ₁ decided at {th.n_sigma:g} standard errors, zero band "
         f"±{th.zero_band:g} per period. Symmetric: sun bearing force below "
         f"{SYMMETRY_SYMMETRIC:g} of the nominal mesh force F_nom = T / (N r_bs); symmetry "
         f"broken above {SYMMETRY_BROKEN:g}.",
+        "",
+        "A verdict speaks for its evidence window (the periods column): chaos is decided once "
+        "λ₁ is positive beyond the standard errors and the section statistics have stopped "
+        "drifting, so a chaotic transient that outlasts the window is reported as chaotic, "
+        "and a longer run from the same start can settle on a torus or an orbit.",
         "",
     ]
     for title, grid in (("Reference points", reference), ("Scan", scan)):
