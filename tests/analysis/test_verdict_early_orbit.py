@@ -5,7 +5,7 @@ after a block of the transient is shot for k alone; a stable orbit it is seen to
 approach is the verdict, and the rest of the transient is not integrated. The
 verdict must be the one the whole transient gives: the same orbit (Newton's
 fixed point, its multipliers), found from the same attractor. Samples that do
-not repeat (chaos) get exactly the whole transient.
+not repeat (chaos) get the verdict without the attempt, to the last bit.
 
 Known mathematics used: the Duffing oscillator x'' + delta x' - x + x^3 =
 gamma cos t has at gamma = 0.2 a stable period-1 orbit whose multipliers form
@@ -93,10 +93,20 @@ def test_a_settled_start_is_decided_after_one_block_with_the_orbit_of_the_whole_
     assert np.linalg.norm(late.final_state - early.final_state) < 1e-8
 
 
-def test_chaotic_samples_get_exactly_the_whole_transient():
+def test_chaotic_samples_get_exactly_the_verdict_without_the_attempt():
+    """Nothing proven: the trajectory goes back to its start and the whole transient is
+    integrated at once, so the verdict is the one of early_orbit_periods = 0 to the last bit
+    (what a chaotic transient makes of the trajectory hangs on those bits); only the cost
+    of the lost attempt differs."""
     v = _verdict(np.array([0.25, 0.4]), [1.0, 0.0])
     assert (v.regime, v.rule) == ("chaotic", "C"), v.reasons
     assert v.budget["transient_periods"] == VerdictOptions().transient_periods
+    w = _verdict(np.array([0.25, 0.4]), [1.0, 0.0], early_orbit_periods=0)
+    strip = lambda d: {k: x for k, x in d.items() if k != "budget"}      # noqa: E731
+    assert strip(v.to_dict()) == strip(w.to_dict())
+    assert np.array_equal(v.final_state, w.final_state)
+    lost = VerdictOptions().transient_periods - VerdictOptions().early_orbit_periods
+    assert v.budget["periods"] == w.budget["periods"] + lost
 
 
 def test_a_transient_no_longer_than_one_block_has_no_early_attempt():

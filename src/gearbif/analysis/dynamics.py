@@ -59,6 +59,8 @@ class ForcedDynamics(ABC):
 
     n: int
     forcing_period: float
+    #: the attributes that make up the trajectory (what :meth:`snapshot` keeps)
+    _trajectory = ("state", "tangent", "periods")
 
     def __init__(self, state: np.ndarray, seed: int = 0):
         self.state = np.ascontiguousarray(state, dtype=float).copy()
@@ -68,6 +70,16 @@ class ForcedDynamics(ABC):
         self.periods = 0
         self.counters = {"periods": 0, "tangent_periods": 0, "shooting_flow_maps": 0,
                          "shooting_monodromies": 0, "rhs_evaluations": 0, "seconds": 0.0}
+
+    def snapshot(self) -> dict:
+        """The trajectory as it is now (state, tangent vector, time, contact mode), copied."""
+        return {name: (getattr(self, name).copy() if isinstance(getattr(self, name), np.ndarray)
+                       else getattr(self, name)) for name in self._trajectory}
+
+    def restore(self, snap: dict) -> None:
+        """Put the trajectory back where :meth:`snapshot` took it (the costs stay counted)."""
+        for name, value in snap.items():
+            setattr(self, name, value.copy() if isinstance(value, np.ndarray) else value)
 
     def _count(self, cnt, periods: int, tangent: bool, seconds: float) -> None:
         self.counters["periods"] += int(periods)
@@ -157,6 +169,8 @@ class GearDynamics(ForcedDynamics):
     ``[z - z_eq, (dz/dtau) / 2 pi]`` (metres: the velocity divided by the mesh
     angular frequency), relative to the static equilibrium at the torque.
     """
+
+    _trajectory = ForcedDynamics._trajectory + ("tau", "mode")
 
     def __init__(self, model, mesh_frequency_hz: float, torque: float, state: np.ndarray, *,
                  rtol: float = 1e-8, method: str = "dop853", shooting_rtol: float = 1e-10,
@@ -265,6 +279,8 @@ class ForcedSystemDynamics(ForcedDynamics):
     ``state_scale`` plus the state's size. The Benettin kernel is compiled per
     system and process (it takes the system's callables).
     """
+
+    _trajectory = ForcedDynamics._trajectory + ("t", "mode")
 
     def __init__(self, rhs, jvp, args, forcing_period: float, state, *, rtol: float = 1e-10,
                  atol: float = 1e-12, state_scale: float = 1.0, method: str = "dop853",

@@ -7,17 +7,20 @@ jitted forced system), so the same inputs give the same verdict everywhere.
 
 The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDynamics`)
 ---------------------------------------------------------------------------------------
-1. **Transient** of ``transient_periods`` forcing periods from the start state,
-   in flow blocks of ``early_orbit_periods``. Once a block's samples repeat
-   with a period k to ``on_orbit`` of the state scale, steps 2 and 3 are
-   tried once, for k alone: a stable orbit proven there, with the trajectory
-   within ``on_orbit`` of it after the approach, is the verdict, and the rest
-   of the transient is not integrated (a chained sweep or map point, which
-   starts near its attractor, settles in tens of periods). Any other outcome
-   (unstable orbits are left alone here) goes on with the transient to its
-   full length, the attempt's periods counted in it, and then the pipeline
-   as if the attempt had not been made. Samples that never repeat (chaos, a
-   torus, a slow approach) get exactly the whole transient.
+1. **Transient** of ``transient_periods`` forcing periods from the start state.
+   First an attempt to end it early: flow blocks of ``early_orbit_periods``
+   (while a whole block fits before its end); once a block's samples repeat
+   with a period k to ``on_orbit`` of the state scale, steps 2 and 3 are tried
+   once, for k alone. A stable orbit proven there, with the trajectory within
+   ``on_orbit`` of it after the approach, is the verdict, and the rest of the
+   transient is not integrated (a chained sweep or map point, which starts
+   near its attractor, settles in 50-100 periods). Anything else (samples that
+   do not repeat, an unstable orbit, which is left alone here, a slow
+   approach) puts the trajectory back at its start, and the whole transient
+   is integrated at once: the verdict is then exactly the one without the
+   attempt (chaotic transients, whose outcome hangs on the last bits of the
+   trajectory, included); the attempt's integration, at most
+   ``transient_periods - early_orbit_periods`` periods and a probe, is lost.
 2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
    samples and the first increments of :math:`\\lambda_1`.
 3. **Periodic by proof.** The periods k <= k_max after which (and after every
@@ -417,46 +420,39 @@ class _Run:
 
 
 def _early_orbit(dyn: ForcedDynamics, opts: VerdictOptions, say):
-    """Step 1: the transient, cut short by a stable periodic orbit proven on the way.
+    """Step 1's attempt: a stable periodic orbit proven within the transient ends it there.
 
-    Flow blocks of ``early_orbit_periods``; after each, when the samples
-    repeat with a period to ``on_orbit`` (:func:`_settled_period`), the probe
-    and shooting of steps 2-3 are tried for that period alone. Returns
-    ``(run, rest, done)``: ``run`` the decided (or failed) run, else None with
-    the periods of the transient still to integrate and those done.
+    Flow blocks of ``early_orbit_periods`` while a whole block still fits
+    before the end of the transient; after each, when the samples repeat with
+    a period to ``on_orbit`` (:func:`_settled_period`), the probe and shooting
+    of steps 2-3 are tried once, for that period alone. Returns the decided
+    (or failed) run, or None: then the trajectory is back at its start
+    (:meth:`ForcedDynamics.restore`), so that the pipeline runs exactly as
+    without the attempt, whose integration is lost (its cost stays counted).
     """
     total = opts.transient_periods
     early = opts.early_orbit_periods
-    done = 0
     if not (opts.shooting and 0 < early < total):
-        return None, total, 0
-    tried = False
+        return None
+    start = dyn.snapshot()
+    done = 0
     while total - done > early:
         blk = dyn.advance(early, tangent=False)
         done += blk.states.shape[0]
         if not blk.ok:
-            run = _Run(dyn, opts)
-            run.failure, run.transient = f"transient: {blk.message}", done
-            return run, 0, done
-        if tried:
-            continue
+            break           # the whole transient, from the start, meets it again and says so
         k = _settled_period(blk.states, dyn, opts)
         if not k:
             continue
-        # settled: steps 2-3 for that period; any other outcome goes on with the transient
-        tried = True
         say(0, opts.max_periods, "probe")
         run = _Run(dyn, opts)
         run.early, run.transient = True, done
-        if not run.advance(opts.probe_periods, tangent=True):
-            return run, 0, done
-        if run.shoot(k):
+        if run.advance(opts.probe_periods, tangent=True) and run.shoot(k):
             run.evidence()
-            return run, 0, done
-        if run.failure is not None:
-            return run, 0, done
-        done += run.used
-    return None, max(total - done, 0), done
+            return run
+        break
+    dyn.restore(start)
+    return None
 
 
 def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=None):
@@ -467,13 +463,13 @@ def assess(dyn: ForcedDynamics, opts: VerdictOptions | None = None, progress=Non
     opts = opts or VerdictOptions()
     th = opts.thresholds
     say = progress or (lambda *a: None)
-    run, transient, done = _early_orbit(dyn, opts, say)
+    run = _early_orbit(dyn, opts, say)
     if run is not None:
-        return (run.decide(run.orbit, final=True) if run.failure is None else None), run
+        return run.decide(run.orbit, final=True), run
     run = _Run(dyn, opts)
-    run.transient = done + transient
-    if transient:
-        blk = dyn.advance(transient, tangent=False)
+    run.transient = opts.transient_periods
+    if opts.transient_periods:
+        blk = dyn.advance(opts.transient_periods, tangent=False)
         if not blk.ok:
             run.failure = f"transient: {blk.message}"
             return None, run
