@@ -20,7 +20,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gearbif.analysis.verdict import VerdictOptions, _settled_period, classify_forced_system
+from gearbif.analysis.verdict import (VerdictOptions, _periods_to_settle, _settled_period,
+                                      classify_forced_system)
 from gearbif.model.case import CaseError
 
 from test_verdict_systems import duffing_jvp, duffing_rhs
@@ -55,6 +56,22 @@ def test_samples_still_on_their_way_or_chaotic_give_no_period():
     assert _settled_period(_approach(1, 2e-3), _Scale(), opts) == [1]
     x = np.random.default_rng(4).standard_normal((50, 4))
     assert _settled_period(x, _Scale(), opts) == []
+
+
+def test_the_periods_to_settle_are_extrapolated_from_the_decay_of_the_returns():
+    opts = VerdictOptions()
+    # returns after k: |x_(i+k) - x_i| = (1 - mu^k) mu^(i-n+1) d; the largest of the last ten,
+    # (1 - mu^k) mu^-(k+9) d, reaches on_orbit = 1e-3 after log(1e-3 / that) / log(mu) periods
+    d, mu = 1.0, 0.9
+    for period in (1, 2, 3):
+        expected = np.log(1e-3 / ((1 - mu ** period) * mu ** -(period + 9) * d)) / np.log(mu)
+        got = _periods_to_settle(_approach(period, d, mu=mu), _Scale(), opts)
+        assert got == pytest.approx(expected, rel=0.05)
+    assert _periods_to_settle(_approach(1, 1e-6), _Scale(), opts) == 0.0
+    # random samples: no decay, or a chance one far too slow for the attempt's 150 periods
+    for seed in range(6):
+        x = np.random.default_rng(seed).standard_normal((50, 4))
+        assert _periods_to_settle(x, _Scale(), opts) > 150
 
 
 def test_early_orbit_periods_is_validated():
@@ -97,7 +114,7 @@ def test_chaotic_samples_get_exactly_the_verdict_without_the_attempt():
     """Nothing proven: the trajectory goes back to its start and the whole transient is
     integrated at once, so the verdict is the one of early_orbit_periods = 0 to the last bit
     (what a chaotic transient makes of the trajectory hangs on those bits); only the cost
-    of the lost attempt differs."""
+    of the lost attempt, one block, differs."""
     v = _verdict(np.array([0.25, 0.4]), [1.0, 0.0])
     assert (v.regime, v.rule) == ("chaotic", "C"), v.reasons
     assert v.budget["transient_periods"] == VerdictOptions().transient_periods
@@ -105,8 +122,8 @@ def test_chaotic_samples_get_exactly_the_verdict_without_the_attempt():
     strip = lambda d: {k: x for k, x in d.items() if k != "budget"}      # noqa: E731
     assert strip(v.to_dict()) == strip(w.to_dict())
     assert np.array_equal(v.final_state, w.final_state)
-    lost = VerdictOptions().transient_periods - VerdictOptions().early_orbit_periods
-    assert v.budget["periods"] == w.budget["periods"] + lost
+    # the samples' returns do not decay: the attempt stops after its first block
+    assert v.budget["periods"] == w.budget["periods"] + VerdictOptions().early_orbit_periods
 
 
 def test_a_transient_no_longer_than_one_block_has_no_early_attempt():

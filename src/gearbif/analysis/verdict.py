@@ -14,13 +14,16 @@ The pipeline (:func:`assess`, on a :class:`~gearbif.analysis.dynamics.ForcedDyna
    once, for k alone. A stable orbit proven there, with the trajectory within
    ``on_orbit`` of it after the approach, is the verdict, and the rest of the
    transient is not integrated (a chained sweep or map point, which starts
-   near its attractor, settles in 50-100 periods). Anything else (samples that
+   near its attractor, settles in 50-100 periods). The attempt stops as soon
+   as the decay of the samples' return distances says they will not repeat
+   within its blocks (at once for chaos or a torus). Anything else (samples that
    do not repeat, an unstable orbit, which is left alone here, a slow
    approach) puts the trajectory back at its start, and the whole transient
    is integrated at once: the verdict is then exactly the one without the
    attempt (chaotic transients, whose outcome hangs on the last bits of the
-   trajectory, included); the attempt's integration, at most
-   ``transient_periods - early_orbit_periods`` periods and a probe, is lost.
+   trajectory, included); the attempt's integration (one block for samples
+   that do not settle, at most ``transient_periods - early_orbit_periods``
+   periods and a probe) is lost.
 2. **Probe** of ``probe_periods`` periods with one tangent vector: stroboscopic
    samples and the first increments of :math:`\\lambda_1`.
 3. **Periodic by proof.** The periods k <= k_max after which (and after every
@@ -223,6 +226,35 @@ def _settled_period(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOption
         if float(np.max(d)) <= tol:
             return [k]
     return []
+
+
+def _periods_to_settle(states: np.ndarray, dyn: ForcedDynamics, opts: VerdictOptions) -> float:
+    r"""Periods until the samples repeat to ``on_orbit``, extrapolated from their decay.
+
+    For each period k <= k_max (at most a quarter of the samples) the return
+    distances :math:`d_i = \|x_{i+k} - x_i\|` decay like :math:`\rho^i` while
+    the trajectory approaches a period-k orbit; their medians over the first
+    and the second half of the samples, m samples apart, give
+    :math:`\rho = (D_2 / D_1)^{1/m}`, and the last return distance reaches the
+    tolerance after :math:`\ln(\mathrm{tol}/d_{last}) / \ln\rho` periods. The
+    smallest over k; infinite when no return distance decays, and hundreds of
+    periods or more when one decays by chance (chaos, a torus).
+    """
+    n = states.shape[0]
+    tol = opts.on_orbit * dyn.scale(states[-1])
+    best = math.inf
+    for k in range(1, min(opts.thresholds.k_max, n // 4) + 1):
+        d = np.linalg.norm(states[k:] - states[:-k], axis=1)
+        half = d.size // 2
+        d1, d2 = float(np.median(d[:half])), float(np.median(d[half:]))
+        if not (d2 < d1) or d2 <= 0.0:
+            continue
+        rho = (d2 / d1) ** (1.0 / max(d.size - half, 1))
+        last = float(np.max(d[-min(10, d.size):]))
+        if last <= tol:
+            return 0.0
+        best = min(best, math.log(tol / last) / math.log(rho))
+    return best
 
 
 def _block_candidates(run: "_Run", sec: SectionEvidence) -> list[int]:
@@ -443,6 +475,8 @@ def _early_orbit(dyn: ForcedDynamics, opts: VerdictOptions, say):
             break           # the whole transient, from the start, meets it again and says so
         k = _settled_period(blk.states, dyn, opts)
         if not k:
+            if _periods_to_settle(blk.states, dyn, opts) > total - early - done:
+                break       # not repeating before the attempt's last block: no use going on
             continue
         say(0, opts.max_periods, "probe")
         run = _Run(dyn, opts)
