@@ -27,11 +27,11 @@ def register(subparsers) -> None:
                     "distinct regime; everything saved with provenance and summarised in "
                     "DIR/report.html. Sweep, map, continuation and examples share one pool "
                     "of worker processes. With --quick, once the numba kernels are compiled, "
-                    "the run computes about 60-80 CPU seconds: measured 34-46 s of wall time "
+                    "the run computes about 60-80 CPU seconds: measured 36-46 s of wall time "
                     "on an idle 2-core machine, longer when other jobs share it; the first "
                     "run of a fresh install also compiles and caches the kernels (about 25 s "
                     "more). Without --quick the grids are finer: about 150 CPU seconds, "
-                    "measured 87-90 s on an idle 2-core machine.")
+                    "measured 84-90 s on an idle 2-core machine.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     add_condense_option(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
