@@ -38,7 +38,7 @@ def register(subparsers) -> None:
                    help=f"mesh periods integrated first, from the static equilibrium "
                         f"(default {d.transient_periods})")
     p.add_argument("--early-orbit", type=int, default=d.early_orbit_periods, metavar="N",
-                   help=f"the transient runs in blocks of N periods; once a block repeats "
+                   help=f"the transient runs in blocks of N mesh periods; once a block repeats "
                         f"with a period to 1e-3 of the state scale, a stable periodic orbit "
                         f"proven there ends it (default {d.early_orbit_periods}; 0: always "
                         f"the whole transient)")

@@ -58,9 +58,9 @@ def register(subparsers) -> None:
                         help=f"transient mesh periods per point before the evidence "
                              f"(default {v.transient_periods})")
     parser.add_argument("--early-orbit", metavar="N", type=int, default=None,
-                        help=f"transient blocks of N periods, ended by a stable periodic orbit "
-                             f"proven once a block repeats (default {v.early_orbit_periods}; 0: "
-                             f"always the whole transient)")
+                        help=f"transient blocks of N mesh periods, ended by a stable periodic "
+                             f"orbit proven once a block repeats (default "
+                             f"{v.early_orbit_periods}; 0: always the whole transient)")
     parser.add_argument("--max-periods", metavar="N", type=int, default=None,
                         help=f"evidence budget per point in mesh periods; a point it cannot "
                              f"resolve is undetermined, with the reason (default {v.max_periods})")
