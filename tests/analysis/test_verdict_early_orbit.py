@@ -130,3 +130,8 @@ def test_a_transient_no_longer_than_one_block_has_no_early_attempt():
     v = _verdict(DUFFING_P1, [1.0, 0.0], transient_periods=50, early_orbit_periods=50)
     assert v.budget["transient_periods"] == 50
     assert (v.regime, v.period) == ("periodic", 1)
+    # no attempt, so no lost block either: the same verdict and cost as without one
+    w = _verdict(DUFFING_P1, [1.0, 0.0], transient_periods=50, early_orbit_periods=0)
+    strip = lambda d: {k: x for k, x in d.items() if k != "budget"}      # noqa: E731
+    assert strip(v.to_dict()) == strip(w.to_dict())
+    assert v.budget["periods"] == w.budget["periods"]

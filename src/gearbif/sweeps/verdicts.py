@@ -36,8 +36,8 @@ import math
 from ..analysis.verdict_rules import REGIMES
 from . import fields as F
 
-__all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "N_SIGMA_ATTRACTORS", "verdict_record", "verdict_label",
-           "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
+__all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "N_SIGMA_ATTRACTORS",
+           "verdict_record", "verdict_label", "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
            "merge_point_verdicts", "coexisting_attractors", "attractor_text",
            "RepresentativeResponses"]
 
