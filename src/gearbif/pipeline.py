@@ -11,9 +11,9 @@
    (:func:`gearbif.analysis.verdict.classify_operating_point`) from the previous
    point's final state (``sweep.npz``, resumable through
    ``sweep.checkpoint.jsonl``);
-3. a small **speed × torque map** (torques 0.5, 1, 1.5 times the case torque;
-   the map store ``map/``, resumable) if :mod:`gearbif.maps` is installed,
-   every point a verdict as well;
+3. a small **speed × torque map** (torques 0.5, 1, 1.5 times the case torque,
+   0.5 and 1 with ``--quick``; the map store ``map/``, resumable) if
+   :mod:`gearbif.maps` is installed, every point a verdict as well;
 4. **continuation of the primary resonance** (the largest sweep RMS): period-1
    orbits from 1.2 f_peak down to 0.75 f_peak, starting from the sweep's state
    there (``branch.json``) if :mod:`gearbif.bifurcation` is installed;
@@ -35,9 +35,14 @@ Steps 2-5 share one pool of warm worker processes: the sweep's two branches
 are submitted first (the longest chains), the map's points queue behind them
 and run while the sweep goes on, the continuation starts as soon as the sweep
 is finished, and the examples take the recorded responses the sweep's
-verdicts made (nothing is computed twice; only a point resumed from an
-earlier run, whose response was not kept, is computed again from its start
-state). ``timings`` in ``run.json``: ``modes``; ``sweep``, ``map`` and
+verdicts made. Nothing is computed twice: when the map has the sweep's
+frequencies and budgets and the case torque is one it computes (``--quick``:
+torques 0.5 and 1 times the case torque, the smaller scaled from the larger),
+its chains at the case torque *are* the sweep's branches, so the sweep hands
+them their points (:mod:`gearbif.maps.from_sweep`) and the map, run after
+it, computes only what is left; only a point resumed from an earlier run,
+whose response or verdict was not kept, is computed again from its start
+state. ``timings`` in ``run.json``: ``modes``; ``sweep``, ``map`` and
 ``computation`` (sweep, map, continuation and examples all done), each the
 wall seconds after the computation began (they overlap); ``report``;
 ``total``. A missing optional piece is skipped with a
@@ -104,9 +109,17 @@ class RunOptions:
 
     @classmethod
     def quick(cls, **changes) -> "RunOptions":
-        """A first look: coarser grids, fewer torques, a smaller evidence budget."""
-        base = cls(points=17, max_periods=2000, map_points=9, map_torque_factors=(0.5, 1.0),
-                   map_max_periods=2000, continuation_steps=40, max_examples=4)
+        """A first look: coarser grids, fewer torques, a smaller evidence budget.
+
+        The map has the sweep's frequencies and budgets and its torques are at most
+        the case torque, so its chains at the case torque are the sweep's branches,
+        computed once (:func:`run_analysis`), and the other torques are scaled
+        from them where the response is torque-proportional.
+        """
+        points = changes.get("points", 17)
+        base = cls(points=points, max_periods=2000, map_points=points,
+                   map_torque_factors=(0.5, 1.0), map_max_periods=2000, continuation_steps=40,
+                   max_examples=4)
         return replace(base, **changes)
 
     def __post_init__(self):
@@ -344,7 +357,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .io.branches import branch_document
     from .sweeps import frequency_sweep_spec, run_sweep
     from .sweeps.parallel import SweepRun, WorkerPool
-    from .sweeps.verdicts import RepresentativeResponses
+    from .sweeps.verdicts import Keepers, RepresentativeResponses
 
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -380,6 +393,12 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     spec = frequency_sweep_spec(case, lo, hi, opts.points, direction="both", verdict=vo,
                                 checkpoint=out / "sweep.checkpoint.jsonl")
     kept = RepresentativeResponses()    # the examples' recorded responses, from the sweep
+    map_grid = _map_grid(case, opts, lo, hi, notes)
+    shared = _map_chains_of_sweep(case, case_toml, model, opts, spec, map_grid)
+    keep = kept if shared is None else Keepers(kept, shared)
+    if shared is not None:
+        say(f"map: its chains at {case.sun_torque:g} N m are the sweep's branches (the same "
+            f"frequencies and budgets): computed once, by the sweep")
     pool = sweep_run = threads = map_job = None
     jobs = {}
 
@@ -391,8 +410,10 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
 
     def map_stage():
         try:
-            result = _run_map(case, opts, lo, hi, out, None if pool is None else pool.executor,
-                              n_workers, progress, cmd, notes, say)
+            given = None if shared is None else \
+                shared.given(map_grid.torque.index(float(case.sun_torque)))
+            result = _run_map(case, opts, map_grid, out, None if pool is None else pool.executor,
+                              n_workers, progress, cmd, say, given)
         except CaseError:
             raise  # e.g. a map of other settings in DIR/map: the user must choose
         except Exception as exc:  # noqa: BLE001 - the rest of the run still gets its report
@@ -402,14 +423,15 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
 
     try:
         if n_workers > 1:
-            sweep_run = SweepRun([spec], progress, kept)
+            sweep_run = SweepRun([spec], progress, keep)
             pool = WorkerPool(n_workers)
             sweep_run.start(pool)     # the sweep's branches first: the longest chains
-            threads = cf.ThreadPoolExecutor(max_workers=1)
-            map_job = threads.submit(map_stage)   # its points queue behind the branches
+            if shared is None:        # the map's points queue behind the branches
+                threads = cf.ThreadPoolExecutor(max_workers=1)
+                map_job = threads.submit(map_stage)
             sweep = sweep_run.collect()[0]
         else:
-            sweep = run_sweep(spec, progress, keep=kept)
+            sweep = run_sweep(spec, progress, keep=keep)
         save_result(sweep, out / "sweep.npz", command_line=cmd)
         files["sweep"] = "sweep.npz"
         stage("sweep", t0)
@@ -480,7 +502,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     return RunResult(str(out), rep.path, files, summary, timings, tuple(notes))
 
 
-def _run_map(case, opts, lo, hi, out, pool, n_workers, progress, cmd, notes, say):
+def _map_grid(case, opts, lo, hi, notes):
+    """The map's grid (None: no map, with a note saying why)."""
     import importlib.util
 
     if opts.map_points == 0 or not opts.map_torque_factors:
@@ -491,20 +514,52 @@ def _run_map(case, opts, lo, hi, out, pool, n_workers, progress, cmd, notes, say
     if case.sun_torque == 0:
         notes.append("map: the case torque is 0, no torques to scale; map skipped")
         return None
-    from .maps import MapGrid, MapOptions, compute_map
+    from .maps import MapGrid
     from .maps.grid import range_values
 
     torques = tuple(sorted(float(case.sun_torque * x) for x in opts.map_torque_factors))
     n = opts.map_points
-    grid = MapGrid(range_values(lo, hi, n), torques, f"{lo:g}:{hi:g}:{n}",
+    return MapGrid(range_values(lo, hi, n), torques, f"{lo:g}:{hi:g}:{n}",
                    ",".join(f"{t:g}" for t in torques), "hz", None)
+
+
+def _map_chains_of_sweep(case, case_toml, model, opts, spec, grid):
+    """A :class:`~gearbif.maps.SweepMapPoints` when the map's chains at the case torque are
+    the sweep's branches and are computed (not scaled), else None.
+
+    They are when the map has the sweep's frequencies (exactly), its verdict options
+    are the sweep's, and the case torque is the map's reference torque (the largest,
+    where the response scales with torque) or nothing is scaled.
+    """
+    if grid is None or spec.verdict is None:
+        return None
+    from .maps import SweepMapPoints
+    from .maps.scaled import scaling_plan
+
+    torque = float(case.sun_torque)
+    if torque not in grid.torque or tuple(grid.mesh_frequency_hz) != tuple(spec.values) \
+            or spec.fixed != torque or opts.verdict_options(map_=True) != spec.verdict:
+        return None
+    plan, _ = scaling_plan(model, grid, True)
+    if plan is not None and plan.reference_torque != torque:
+        return None      # that row is scaled from another torque's, not computed
+    return SweepMapPoints(case_toml, torque, grid.mesh_frequency_hz)
+
+
+def _run_map(case, opts, grid, out, pool, n_workers, progress, cmd, say, given=None):
+    if grid is None:
+        return None
+    from .maps import MapOptions, compute_map
+
     mo = MapOptions(verdict=opts.verdict_options(map_=True))
-    say(f"map: {n} frequencies x {len(torques)} torques ({', '.join(f'{t:g}' for t in torques)} N m), "
-        f"up and down, a verdict at each point (evidence up to {mo.verdict.max_periods} periods)")
+    torques = grid.torque
+    say(f"map: {len(grid.mesh_frequency_hz)} frequencies x {len(torques)} torques "
+        f"({', '.join(f'{t:g}' for t in torques)} N m), up and down, a verdict at each point "
+        f"(evidence up to {mo.verdict.max_periods} periods)")
     resume = (out / "map" / "manifest.json").exists()
     return compute_map(case, grid, mo, out / "map", resume=resume,
                        workers=0 if pool is None else n_workers, scheduler=pool,
-                       progress=progress, command_line=cmd)
+                       progress=progress, command_line=cmd, given=given)
 
 
 def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):

@@ -184,7 +184,6 @@ def compute_point(case_toml: str, f_hz: float, torque: float, initial_state,
         ``computation_id``: the only non-deterministic part).
     """
     from ..analysis.verdict import classify_operating_point
-    from ..sweeps.verdicts import verdict_record
 
     wall = time.perf_counter()
     opts = options if isinstance(options, MapOptions) else MapOptions.from_dict(options)
@@ -193,12 +192,28 @@ def compute_point(case_toml: str, f_hz: float, torque: float, initial_state,
     start = _initial(initial_state)
     verdict = classify_operating_point(model, f_hz, torque=torque, options=opts.verdict,
                                        initial_state=start)
+    return point_from_verdict(model, verdict, start is None, wall)
+
+
+def point_from_verdict(model, verdict, from_equilibrium: bool, wall: float) -> dict:
+    """The map point of a verdict already computed (what :func:`compute_point` returns).
+
+    ``verdict`` is :func:`~gearbif.analysis.verdict.classify_operating_point` at the
+    point, from the static equilibrium (``from_equilibrium``) or from the previous
+    point's final state; ``wall`` is the ``time.perf_counter()`` at which its
+    computation began (for the cost). A sweep that computes the same verdict on
+    its way hands its points to a map this way (:mod:`gearbif.maps.from_sweep`).
+    """
+    from ..sweeps.verdicts import verdict_record
+
+    f_hz = float(verdict.point["mesh_frequency_hz"])
+    torque = float(verdict.point["torque"])
     record, timing = verdict_record(verdict)
     sim = verdict.record
     ok = verdict.status == "ok" and sim is not None and sim.success
     out = {"format": POINT_FORMAT, "format_version": POINT_FORMAT_VERSION,
            "mesh_frequency_hz": f_hz, "torque": torque,
-           "start": "equilibrium" if start is None else "previous", "status": verdict.status,
+           "start": "equilibrium" if from_equilibrium else "previous", "status": verdict.status,
            "regime": verdict.regime, "period": verdict.period, "symmetry": verdict.symmetry,
            "verdict": record, "scaled_from_torque": None, "scale_factor": None,
            **{k: None for k in MEASURED}}

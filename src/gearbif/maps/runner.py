@@ -26,6 +26,12 @@ On resume the finished points are loaded from the store -- never recomputed --
 and each chain restarts after its last finished point from the stored final
 state (exact: JSON floats round-trip), so an interrupted and resumed map equals
 an uninterrupted one in every field except the timings under ``"cost"``.
+
+Points computed elsewhere with the same inputs -- the chain at the sweep's
+torque that ``gearbif run`` computes as its frequency sweep -- can be *given*
+(``compute_map(..., given=...)``, :mod:`gearbif.maps.from_sweep`): a given point
+is stored in place of computing it when its start state is exactly the one the
+chain would start it from, so the map is the same as without it.
 """
 
 from __future__ import annotations
@@ -63,9 +69,9 @@ class MapResult:
         ``"ok"`` when every point simulated successfully, otherwise
         ``"failed points: k of n"``.
     counters : dict
-        ``points``, ``loaded``, ``computed``, ``failed``, ``workers``,
-        ``executor``, ``seconds`` (wall), ``point_seconds`` (sum over the
-        computed points), ``points_per_second``.
+        ``points``, ``loaded``, ``computed``, ``given`` (stored from
+        ``given``), ``failed``, ``workers``, ``executor``, ``seconds`` (wall),
+        ``point_seconds`` (sum over the computed points), ``points_per_second``.
     out_dir : str
     case_name : str
     options : MapOptions
@@ -245,7 +251,7 @@ def _as_case(case) -> Case:
 
 def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=None, *,
                 resume: bool = False, workers: int | None = None, scheduler=None,
-                progress: bool = True, command_line=None) -> MapResult:
+                progress: bool = True, command_line=None, given=None) -> MapResult:
     """Compute (or continue) a stability map into the store ``out_dir``.
 
     Parameters
@@ -272,6 +278,15 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
         tqdm bar with the time left (only when stderr is a terminal).
     command_line : list of str, optional
         Recorded in a new manifest (default ``sys.argv``).
+    given : dict, optional
+        Points computed elsewhere with the same inputs, ``(torque index,
+        direction, frequency index) -> (start state, point)`` as
+        :meth:`gearbif.maps.from_sweep.SweepMapPoints.given` builds them from a
+        sweep's verdicts. A given point is stored instead of computed when its
+        chain reaches it and its start state (None: the static equilibrium, else
+        ``{"q": [...], "v": [...]}``) is, bit for bit, the final state of the
+        chain's previous point (:func:`gearbif.maps.from_sweep.same_start`); the
+        chain then goes on from it. Any other given point is ignored.
 
     Returns
     -------
@@ -297,21 +312,23 @@ def compute_map(case, grid: MapGrid, options: MapOptions | None = None, out_dir=
     if isinstance(scheduler, str):  # connect first: a bad address must not create a store
         own_client = scheduler = connect_scheduler(scheduler)
     try:
-        done, loaded, computed, point_seconds, executor_name, n_workers, scaling = _run(
-            case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, progress)
+        done, loaded, computed, n_given, point_seconds, executor_name, n_workers, scaling = _run(
+            case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, progress,
+            dict(given or {}))
     finally:
         if own_client is not None:
             own_client.close()
     seconds = time.perf_counter() - wall
     return _result(done, grid, opts, case.name, str(out_dir), {
-        "loaded": loaded, "computed": computed, "workers": n_workers,
+        "loaded": loaded, "computed": computed, "given": n_given, "workers": n_workers,
         "executor": executor_name, "seconds": seconds, "point_seconds": point_seconds,
         "torque_scaling": scaling,
         "points_per_second": computed / seconds if computed and seconds > 0 else None})
 
 
-def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, progress):
+def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, progress, given):
     """The scheduling loop (see the module docstring); returns the points and counters."""
+    from .from_sweep import same_start
     from .scaled import scaling_plan, scaled_record
 
     model = _model(case_toml)
@@ -333,6 +350,7 @@ def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, p
                     scaled_chains.add((ti, d))
         todo = {c: p for c, p in positions.items() if p < nf}
         computed = 0
+        n_given = 0
         n_scaled = 0
         point_seconds = 0.0
         executor_name, n_workers = "none (nothing to compute)", 0
@@ -345,15 +363,25 @@ def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, p
             positions[(ti, d)] = k + 1
 
         def submit(chain):
+            """Compute the chain's next point; a given point with the chain's start is stored."""
+            nonlocal n_given
             ti, d = chain
-            k = positions[chain]
-            fi = chain_order(nf, d)[k]
-            prev = None
-            if k > 0:
-                prev = done[(ti, d, chain_order(nf, d)[k - 1])].get("final_state")
-            fut = ex.submit(compute_point, case_toml, grid.mesh_frequency_hz[fi],
-                            grid.torque[ti], prev, opts)
-            pending[fut] = (chain, k, fi)
+            while positions[chain] < nf:
+                k = positions[chain]
+                fi = chain_order(nf, d)[k]
+                prev = None
+                if k > 0:
+                    prev = done[(ti, d, chain_order(nf, d)[k - 1])].get("final_state")
+                hit = given.get((ti, d, fi))
+                if hit is not None and same_start(hit[0], prev):
+                    store_record(_record(hit[1], grid, ti, d, fi, k, run_id), ti, d, fi, k)
+                    n_given += 1
+                    bar.update(1)
+                    continue
+                fut = ex.submit(compute_point, case_toml, grid.mesh_frequency_hz[fi],
+                                grid.torque[ti], prev, opts)
+                pending[fut] = (chain, k, fi)
+                return
 
         def advance_scaled(bar):
             """Scale every point whose reference is done; switch failing chains to computing."""
@@ -392,7 +420,7 @@ def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, p
                         computed += 1
                         point_seconds += float(rec["cost"].get("seconds", 0.0))
                         bar.update(1)
-                        if k + 1 < nf and (ti, d) not in scaled_chains:
+                        if (ti, d) not in scaled_chains:
                             submit((ti, d))
                     if plan is not None:
                         advance_scaled(bar)
@@ -406,7 +434,7 @@ def _run(case_toml, grid, opts, out_dir, manifest, resume, workers, scheduler, p
             close(True)
     scaling = ({"reference_torque": plan.reference_torque, "scaled_points": n_scaled}
                if plan is not None else {"reference_torque": None, "reasons": scaling_reasons})
-    return done, loaded, computed, point_seconds, executor_name, n_workers, scaling
+    return done, loaded, computed, n_given, point_seconds, executor_name, n_workers, scaling
 
 
 def _result(done: dict, grid: MapGrid, opts: MapOptions, case_name: str, out_dir: str,

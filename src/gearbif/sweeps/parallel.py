@@ -39,7 +39,6 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
 from ..model.case import CaseError
 from .sweep import SweepSpec, assemble, open_checkpoint, progress_bar, run_branch, run_sweep
-from .verdicts import RepresentativeResponses
 from .worker_guard import guarded_initializer
 from .workers import check_workers, process_count
 
@@ -80,14 +79,16 @@ def _init_worker(q, warm: bool) -> None:
 
 
 def _run_task(task: int, spec: SweepSpec, direction: str, done: list[dict],
-              keep: bool = False) -> tuple:
-    """One branch in a worker: (number of records, its RepresentativeResponses or None)."""
+              keep=None) -> tuple:
+    """One branch in a worker: (number of records, the keeper ``keep`` it filled, or None).
+
+    ``keep`` is an empty keeper (``parent_keeper.empty()``) or None.
+    """
     def on_point(rec):
         _QUEUE.put((task, rec))
 
-    kept = RepresentativeResponses() if keep else None
-    records = run_branch(spec, direction, done, on_point, keep=kept)
-    return len(records), kept
+    records = run_branch(spec, direction, done, on_point, keep=keep)
+    return len(records), keep
 
 
 def _terminate(pool) -> None:
@@ -140,10 +141,10 @@ class SweepRun:
     :meth:`collect` receives the points as the workers finish them (the parent
     alone writes the checkpoints and the progress bar), waits for the branches
     and assembles the results, bit-identical to :func:`run_sweep`. Between the
-    two the caller may submit other tasks to the same pool. With ``keep`` (a
-    :class:`~gearbif.sweeps.verdicts.RepresentativeResponses`) every branch keeps
-    the recorded responses of its representative verdict points, merged into
-    ``keep`` by :meth:`collect`.
+    two the caller may submit other tasks to the same pool. With ``keep`` (a keeper,
+    e.g. :class:`~gearbif.sweeps.verdicts.RepresentativeResponses`) every branch fills
+    an empty copy of it in its worker (the recorded responses of its representative
+    verdict points, say), merged into ``keep`` by :meth:`collect`.
     """
 
     def __init__(self, specs: list[SweepSpec], progress: bool = True, keep=None):
@@ -177,8 +178,8 @@ class SweepRun:
             raise RuntimeError("this pool is already running a SweepRun")
         pool.sweeping = True
         self.pool = pool
-        keep = self.keep is not None
         for t in sorted(self.pending):
+            keep = None if self.keep is None else self.keep.empty()
             i, d = self.tasks[t]
             self.futures[pool.executor.submit(_run_task, t, self.specs[i], d,
                                               list(self.records[t]), keep)] = t
@@ -248,9 +249,9 @@ def parallel_sweeps(specs: list[SweepSpec], workers: int | None = None, progress
         One tqdm bar over all points (only when stderr is a terminal).
     mp_context : {"forkserver", "spawn"}, optional
         Process start method (default forkserver, else spawn).
-    keep : RepresentativeResponses, optional
-        Filled with the recorded responses of the representative verdict points
-        (see :class:`SweepRun`).
+    keep : a keeper, optional
+        E.g. RepresentativeResponses: filled with the recorded responses of the
+        representative verdict points (see :class:`SweepRun`).
 
     Returns
     -------

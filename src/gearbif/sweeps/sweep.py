@@ -259,9 +259,12 @@ def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=
 
     ``on_point(record)`` is called after each newly computed point (checkpoint,
     progress). The model is rebuilt from ``spec.case`` unless given, so that a
-    worker process computes exactly what the parent would. ``keep``, a
-    :class:`~gearbif.sweeps.verdicts.RepresentativeResponses`, is offered every
-    newly computed verdict point with its recorded response.
+    worker process computes exactly what the parent would. ``keep``, a keeper
+    (:class:`~gearbif.sweeps.verdicts.RepresentativeResponses`,
+    :class:`~gearbif.sweeps.verdicts.Keepers`, ...), is offered every newly
+    computed verdict point: ``keep.offer(record, response, verdict=...,
+    initial_state=...)`` with its recorded response, the Verdict and the (q, v)
+    it started from (None: the static equilibrium).
     """
     model = build_model(spec.case) if model is None else model
     grid = spec.grid(direction)
@@ -278,10 +281,10 @@ def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=
             rec = point_record(res, index=i, direction=direction, coordinate=spec.coordinate,
                                poincare_every=spec.poincare_every, start=start)
         else:
-            res, rec = _verdict_point(model, spec, f, torque, state, index=i, direction=direction,
-                                      start=start)
+            res, rec, verdict = _verdict_point(model, spec, f, torque, state, index=i,
+                                               direction=direction, start=start)
             if keep is not None:
-                keep.offer(rec, res)
+                keep.offer(rec, res, verdict=verdict, initial_state=state)
         records.append(rec)
         if on_point is not None:
             on_point(rec)
@@ -292,7 +295,7 @@ def run_branch(spec: SweepSpec, direction: str, done: list[dict] = (), on_point=
 
 
 def _verdict_point(model, spec: SweepSpec, f: float, torque: float, state, **where):
-    """(recorded response or None if failed, point record) of the verdict at one sweep point."""
+    """(recorded response or None if failed, point record, Verdict) at one sweep point."""
     v = classify_operating_point(model, f, torque=torque, options=spec.verdict,
                                  initial_state=state)
     record, timing = verdict_record(v)
@@ -309,7 +312,7 @@ def _verdict_point(model, spec: SweepSpec, f: float, torque: float, state, **whe
     budget = record.get("budget") or {}
     rec.update(verdict=record, seconds=float(timing.get("wall_seconds", 0.0)),
                rhs_evaluations=rec["rhs_evaluations"] + int(budget.get("rhs_evaluations") or 0))
-    return res, rec
+    return res, rec, v
 
 
 def assemble(spec: SweepSpec, records: dict[str, list[dict]], *, resumed: int,
@@ -366,8 +369,7 @@ def open_checkpoint(spec: SweepSpec) -> tuple[SweepCheckpoint | None, dict[str, 
 def run_sweep(spec: SweepSpec, progress: bool = True, keep=None) -> SweepResult:
     """Run every branch of ``spec`` in this process (see :func:`parallel_sweeps` for more).
 
-    ``keep``: a :class:`~gearbif.sweeps.verdicts.RepresentativeResponses` to fill
-    (see :func:`run_branch`).
+    ``keep``: a keeper to fill (see :func:`run_branch`).
     """
     wall = time.perf_counter()
     model = build_model(spec.case)

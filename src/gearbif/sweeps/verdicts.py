@@ -39,7 +39,7 @@ from . import fields as F
 __all__ = ["REGIMES", "SYMMETRIES", "DECIDED", "RMS_TOLERANCE", "N_SIGMA_ATTRACTORS",
            "verdict_record", "verdict_label", "verdict_key", "check_verdict", "check_verdict_options", "same_attractor",
            "merge_point_verdicts", "coexisting_attractors", "attractor_text",
-           "RepresentativeResponses"]
+           "RepresentativeResponses", "Keepers"]
 
 SYMMETRIES = ("symmetric", "symmetry broken", "weakly broken", "not applicable")
 DECIDED = ("periodic", "quasiperiodic", "chaotic")
@@ -89,7 +89,7 @@ class RepresentativeResponses:
     def __init__(self):
         self._best: dict = {}   # (direction, verdict key) -> (rms, index, response)
 
-    def offer(self, record: dict, response) -> None:
+    def offer(self, record: dict, response, verdict=None, initial_state=None) -> None:
         """Keep ``response`` if its point (a sweep point record) is its verdict's best so far."""
         v = record.get("verdict")
         rms = record.get("rms")
@@ -104,6 +104,10 @@ class RepresentativeResponses:
         """Take the entries of another keeper (of other branches)."""
         self._best.update(other._best)
 
+    def empty(self) -> "RepresentativeResponses":
+        """A keeper with nothing kept (what a worker process fills for its branch)."""
+        return RepresentativeResponses()
+
     def get(self, direction: str, index: int):
         """The kept response of point ``index`` of the ``direction`` branch, or None."""
         for (d, _), (_, i, response) in self._best.items():
@@ -113,6 +117,29 @@ class RepresentativeResponses:
 
     def __len__(self) -> int:
         return len(self._best)
+
+
+class Keepers:
+    """Several keepers offered the same sweep points (the protocol of :func:`run_branch`).
+
+    A keeper has ``offer(record, response, verdict=None, initial_state=None)``,
+    ``update(other)`` (merge what a worker process kept for its branch) and
+    ``empty()`` (a copy with nothing kept, pickled to that worker).
+    """
+
+    def __init__(self, *keepers):
+        self.keepers = tuple(keepers)
+
+    def offer(self, record: dict, response, verdict=None, initial_state=None) -> None:
+        for k in self.keepers:
+            k.offer(record, response, verdict=verdict, initial_state=initial_state)
+
+    def update(self, other: "Keepers") -> None:
+        for mine, theirs in zip(self.keepers, other.keepers):
+            mine.update(theirs)
+
+    def empty(self) -> "Keepers":
+        return Keepers(*(k.empty() for k in self.keepers))
 
 
 # --------------------------------------------------------------------------- checks
