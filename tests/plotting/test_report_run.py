@@ -159,21 +159,23 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
 
 
 def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch):
-    """build_report(executor=...) draws the examples section in another process (gearbif run
-    does, on its workers; here it may not be drawn in this one): the same report, figures and
-    JSON as the run's own, drawn in one process."""
+    """build_report(executor=...) draws the examples and contact sections in other processes
+    (gearbif run does, on its workers; here they may not be drawn in this one): the same
+    report, figures and JSON as the run's own, drawn in one process."""
     import concurrent.futures as cf
     import multiprocessing
 
+    import gearbif.plotting.report_contact as report_contact
     import gearbif.plotting.report_examples as report_examples
     from gearbif.plotting.report import build_report
 
     def not_here(*args):
-        raise AssertionError("the examples section was drawn in the main process")
+        raise AssertionError("a section was drawn in the main process")
 
     res, out = run        # its report was drawn in one process (workers=1)
     monkeypatch.setattr(report_examples, "examples_section", not_here)
-    with cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
+    monkeypatch.setattr(report_contact, "contact_section", not_here)
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
                              title=f"gearbif analysis of {res.summary['case']}", executor=ex)
     # (not compared: when and where each report was written, and the run manifest, which
@@ -181,7 +183,7 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
     strip = lambda p: {k: v for k, v in json.loads(Path(p).read_text()).items()   # noqa: E731
                        if k not in ("created", "inputs", "files_read", "runs")}
     assert strip(there.json_path) == strip(out / "report.json")
-    assert "examples" in strip(there.json_path)
+    assert "examples" in strip(there.json_path) and "branch_contact" in strip(there.json_path)
     names = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert names and names == sorted(p.name for p in (tmp_path / "there").glob("*.png"))
     for name in names:

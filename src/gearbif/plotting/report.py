@@ -472,17 +472,42 @@ def _render_md(title: str, meta: str, sections: list, asset_dir: Path) -> tuple[
 
 
 # --------------------------------------------------------------------------- the report
+def _part_model(case):
+    """The model of a part built in another process (as _case_sections: None if it cannot assemble)."""
+    from ..model.gear_model import build_model
+
+    try:
+        return None if case is None else build_model(case)
+    except Exception:  # noqa: BLE001
+        return None
+
+
 def _examples_part(examples, case):
     """The examples section built in another process: (section, its entries of the JSON)."""
-    from ..model.gear_model import build_model
     from .report_examples import examples_section
 
-    try:    # as _case_sections: no model (no bearing forces) for a case that cannot assemble
-        model = None if case is None else build_model(case)
-    except Exception:  # noqa: BLE001
-        model = None
     doc: dict = {}
-    return examples_section(examples, model, doc), doc
+    return examples_section(examples, _part_model(case), doc), doc
+
+
+def _contact_part(sweeps, branches, case):
+    """The contact section built in another process: (section, its entries of the JSON)."""
+    from .report_contact import contact_section
+
+    doc: dict = {}
+    return contact_section(sweeps, branches, _part_model(case), doc), doc
+
+
+def _drawn_elsewhere(job, draw_here, doc: dict):
+    """A part's section from ``job`` (its JSON entries into ``doc``), or drawn here if that failed."""
+    if job is not None:
+        try:
+            section, part = job.result()
+            doc.update(part)
+            return section
+        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
+            pass
+    return draw_here()
 
 
 def build_report(results, out_path, fmt: str = "html", title: str | None = None,
@@ -506,8 +531,9 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         created if missing.
     executor : concurrent.futures.Executor, optional
         Draw the examples section (about half the drawing of a ``gearbif run``
-        report) there, e.g. in a worker process, while this process draws the
-        others; the report is the same (drawn here if that fails).
+        report) and the contact section there, e.g. in worker processes, while
+        this process draws the others; the report is the same (drawn here if
+        that fails).
 
     Returns
     -------
@@ -538,9 +564,11 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     doc = {"format": REPORT_FORMAT, "format_version": 1, "title": title, "created": created,
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
-    examples_job = None
+    examples_job = contact_job = None
     if executor is not None and acc.examples:
         examples_job = executor.submit(_examples_part, acc.examples, case)
+    if executor is not None and (acc.sweeps or acc.branches):
+        contact_job = executor.submit(_contact_part, acc.sweeps, acc.branches, case)
     details, model = _case_sections(case, acc, doc)
     from .report_contact import contact_section
     from .report_examples import examples_section
@@ -548,20 +576,14 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    results = [sweeps_section(acc.sweeps, model, doc, special),
-               contact_section(acc.sweeps, acc.branches, model, doc),
+    results = [sweeps_section(acc.sweeps, model, doc, special), None,
                maps_section(acc.maps, doc, acc.curves),
                rs.branches_section(acc.branches, acc.sweeps, doc, special),
                rs.special_section(special)]
-    examples = None
-    if examples_job is not None:
-        try:
-            examples, part = examples_job.result()
-            doc.update(part)
-        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
-            examples_job = None
-    if examples_job is None:
-        examples = examples_section(acc.examples, model, doc)
+    results[1] = _drawn_elsewhere(
+        contact_job, lambda: contact_section(acc.sweeps, acc.branches, model, doc), doc)
+    examples = _drawn_elsewhere(
+        examples_job, lambda: examples_section(acc.examples, model, doc), doc)
     results = [s for s in results + [examples] if s is not None]
     # the answer first (regimes, special points, jumps), then the results, then the case
     sections = [summary_section(acc.sweeps, acc.maps, special, case, doc)] + results + details
