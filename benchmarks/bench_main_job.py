@@ -12,9 +12,11 @@ last tenth of a second of a process can be missed), the run's own timings from
 ``run.json`` (sweep done, map done, all
 computed, report, as seconds after the computation began), the ratio to the
 issue's target (20 s quick, 60 s full) and to the first tree, and whether
-every verdict (regime, period and symmetry of the 34 sweep and 36 map points
-of the quick job, 82 and 78 of the full one) is the same as in the first
-tree's first run; the points that differ are listed.
+every verdict (regime, period and symmetry of the 34 sweep and 68 map points
+of the quick job, 82 and 78 of the full one; map points by torque, direction
+and frequency, so that trees with other map grids are compared where their
+points meet) is the same as in the first tree's first run; the points that
+differ are listed.
 
 ``--compare SRC`` adds another tree (a checkout of an earlier commit:
 ``git worktree add /tmp/before <commit>`` and ``--compare /tmp/before/src``).
@@ -52,8 +54,10 @@ def verdicts(out: Path) -> dict:
             found[("sweep", row["direction"], row["mesh_frequency_hz"])] = (
                 v["regime"], v["period"], v["symmetry"])
     for path in sorted((out / "map" / "points").glob("*.json")):
-        v = json.loads(path.read_text())["verdict"]
-        found[("map", path.stem)] = (v["regime"], v["period"], v["symmetry"])
+        p = json.loads(path.read_text())
+        v = p["verdict"]   # by operating point: trees with other map grids compare where they meet
+        found[("map", p["torque"], p["direction"], p["mesh_frequency_hz"])] = (
+            v["regime"], v["period"], v["symmetry"])
     return found
 
 
@@ -145,7 +149,10 @@ def main() -> int:
         walls = [r["wall"] for r in runs[k]]
         best = min(runs[k], key=lambda r: r["wall"])
         t = best["timings"]
-        same = all(r["verdicts"] == reference for r in [first[k], *runs[k]])
+        common = set(reference).intersection(*(r["verdicts"] for r in [first[k], *runs[k]]))
+        same = all(r["verdicts"][key] == reference[key] for r in [first[k], *runs[k]]
+                   for key in common)
+        only = len(set(reference) ^ set(best["verdicts"]))
         label = "this tree" if k == 0 else f"compare ({src})"
         print(f"{label}:")
         loads = ", ".join(f"{r['load']:.2f}" for r in runs[k])
@@ -161,9 +168,10 @@ def main() -> int:
               + ("" if k == 0 else f"; best / this tree's best: {min(walls) / best0:.2f}"))
         print(f"  verdicts: {summary(best['verdicts'])}; "
               f"{'the same' if same else 'NOT the same'} as this tree's first run at all "
-              f"{len(reference)} points")
+              f"{len(common)} points both have" + (f" ({only} points in one of them only)"
+                                                   if only else ""))
         differ = sorted({key for r in [first[k], *runs[k]] for key, v in r["verdicts"].items()
-                         if reference.get(key) != v}, key=str)
+                         if key in common and reference[key] != v}, key=str)
         for key in differ[:12]:
             seen = sorted({str(r["verdicts"].get(key)) for r in [first[k], *runs[k]]})
             print(f"    differs at {key}: {reference.get(key)} in the first run, here {', '.join(seen)}")

@@ -13,8 +13,8 @@ GearArrays = namedtuple(
     "GearArrays",
     [
         "minv",      # (n,) inverse masses [1/kg]
-        "kb",        # (n, n) bearing stiffness [N/m] (dense, for reference)
-        "kb_ptr",    # (n+1,) int64 CSR row pointers of kb (bearings are sparse)
+        "kb",        # (n, n) bearing stiffness [N/m] (dense: the vector field's row sums)
+        "kb_ptr",    # (n+1,) int64 CSR row pointers of kb (many-column products, condensation)
         "kb_col",    # (nnz,) int64 CSR columns
         "kb_val",    # (nnz,) CSR values [N/m]
         "c",         # (n, n) always-on damping [N s/m]

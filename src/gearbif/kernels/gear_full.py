@@ -22,13 +22,15 @@ def _rhs_full(t, y, mode, G, par, work, out):
     n = G.minv.shape[0]
     inv_f2 = 1.0 / (f * f)
     dT = par[1] - G.t_ref[0]
+    kb, c = G.kb, G.c
     for i in range(n):
+        # K_b and C as dense rows in one loop: it vectorises, where the compressed rows
+        # of K_b (a few entries each, reached through their column indices) do not
         sk = 0.0
-        for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
-            sk += G.kb_val[p] * y[G.kb_col[p]]
         sc = 0.0
         for j in range(n):
-            sc += G.c[i, j] * y[n + j]
+            sk += kb[i, j] * y[j]
+            sc += c[i, j] * y[n + j]
         out[n + i] = G.f0[i] + dT * G.ft[i] - sk - f * sc   # forces, scaled below
     for m in range(G.kbar.shape[0]):
         k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
@@ -137,13 +139,13 @@ def _jvp_one_column(t, mode, G, par, work, V, out):
     f = par[0]
     n = G.minv.shape[0]
     inv_f2 = 1.0 / (f * f)
+    kb, c = G.kb, G.c
     for i in range(n):
         sk = 0.0
-        for p in range(G.kb_ptr[i], G.kb_ptr[i + 1]):
-            sk += G.kb_val[p] * V[G.kb_col[p], 0]
         sc = 0.0
-        for j in range(n):
-            sc += G.c[i, j] * V[n + j, 0]
+        for j in range(n):      # dense rows, as in _rhs_full
+            sk += kb[i, j] * V[j, 0]
+            sc += c[i, j] * V[n + j, 0]
         out[n + i, 0] = sk + f * sc
     for m in range(G.kbar.shape[0]):
         if not (mode[m] != 0 or G.b[m] == 0.0):
