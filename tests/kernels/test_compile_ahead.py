@@ -122,18 +122,6 @@ def test_the_second_process_writes_the_cache(tmp_path, rot_model):
     assert out.stdout.strip().splitlines()[-1] == "[1, 0]", out.stderr[-2000:]
 
 
-def test_the_second_process_compiles_at_the_level_asked_for(monkeypatch):
-    """``opt`` reaches the second process as NUMBA_OPT, and only there."""
-    seen = []
-    monkeypatch.setattr(compile_ahead, "spawn", lambda d, t, env=None: seen.append(env))
-    monkeypatch.setattr(compile_ahead, "is_cached", lambda d, t: False)
-    monkeypatch.delenv("NUMBA_OPT", raising=False)
-    compile_ahead.start(gk.gear_on_event, ("not", "compiled"), opt=0)
-    compile_ahead.start(gk.gear_on_event, ("not", "compiled", "either"))
-    assert seen[0]["NUMBA_OPT"] == "0" and seen[1] is None
-    assert "NUMBA_OPT" not in os.environ
-
-
 def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
     """Ctrl-C or an error in this process stops the second one instead of leaving it running."""
     from numba import types

@@ -84,20 +84,18 @@ class AheadCompilation:
             self.process = None
 
 
-def start(dispatcher, arg_types: tuple, opt: int | None = None) -> AheadCompilation:
+def start(dispatcher, arg_types: tuple) -> AheadCompilation:
     """Start compiling ``dispatcher`` for ``arg_types`` (numba types) in a second process.
 
     Returns a handle whose :meth:`~AheadCompilation.finish` the caller awaits
     before its own ``dispatcher.compile(arg_types)``. Nothing is started
     (``process`` None) when the kernel is compiled in this process or cached
-    already, or compiling ahead is off (:func:`enabled`). ``opt``: LLVM
-    optimisation level of the second process (``NUMBA_OPT``; default this one's).
+    already, or compiling ahead is off (:func:`enabled`).
     """
     arg_types = tuple(arg_types)
     if not enabled() or arg_types in dispatcher.overloads or is_cached(dispatcher, arg_types):
         return AheadCompilation(None)
-    env = None if opt is None else {**os.environ, "NUMBA_OPT": str(int(opt))}
-    return AheadCompilation(spawn(dispatcher, arg_types, env))
+    return AheadCompilation(spawn(dispatcher, arg_types))
 
 
 def spawn(dispatcher, arg_types: tuple, env: dict | None = None) -> subprocess.Popen | None:

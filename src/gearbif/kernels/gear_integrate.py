@@ -210,21 +210,11 @@ def compile_while_waiting(*kernels: str) -> None:
     _COLD_EXTRAS.update(kernels)
 
 
-#: LLVM optimisation level of the process that compiles the integrator ahead. The
-#: integrator is the step loop, step control and event location around calls through
-#: function pointers: its run time is in the callables and the Runge-Kutta pair, which
-#: this process compiles at full optimisation. Compiled without LLVM optimisation it
-#: compiles in less time, with bit-identical results and no measurable loss of speed
-#: (benchmarks/README.md, *First use*).
-INTEGRATOR_OPT = 0
-
-
 def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
-    a second process (:mod:`gearbif.kernels.compile_ahead`, at
-    :data:`INTEGRATOR_OPT`) while this one
+    a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
     compiles the callables and the pair; it is then loaded from the cache. While
     the second process works, this one would wait: it compiles meanwhile what
     the verdicts, continuation and Lyapunov commands call next
@@ -239,7 +229,7 @@ def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
     key = (args_type, columns, gk.kernels_for(args) is gk.CONDENSED, int(method))
     if key not in _PREPARED:
         ready = _ready_types(args, arg_values)
-        ahead = compile_ahead.start(integrate, ready, opt=INTEGRATOR_OPT)
+        ahead = compile_ahead.start(integrate, ready)
         try:
             gear_callables(args, columns, args_type)
             gear_pair(args, method, args_type)
