@@ -23,7 +23,7 @@
    its entry of ``run.json``: whether the response had to be computed again,
    see below);
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
-   files (its examples and contact sections drawn on workers meanwhile),
+   files (its examples' figures and contact section drawn on workers meanwhile),
    every figure of it also as PNG with the data drawn as NPZ in ``figures/``,
    and ``run.json``, the manifest of the run (case, options, gearbif version, command line, timings,
    files, the verdicts of the examples and a digest of the sweep's and the
@@ -467,7 +467,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         files["branch"] = "branch.json"
     stage("computation", t0)
 
-    # 6. manifest and report (the examples and contact sections drawn on workers meanwhile)
+    # 6. manifest and report (examples' figures and contact section drawn on workers meanwhile)
     try:
         t0 = time.perf_counter()
         summary = run_summary(case, modal, sweep, lo, hi, peak, map_result, branch, examples)

@@ -159,9 +159,9 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
 
 
 def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch):
-    """build_report(executor=...) draws the examples and contact sections in other processes
-    (gearbif run does, on its workers; here they may not be drawn in this one): the same
-    report, figures and JSON as the run's own, drawn in one process."""
+    """build_report(executor=...) draws the examples' figures and the contact section in other
+    processes (gearbif run does, on its workers; here they may not be drawn in this one): the
+    same report, figures and JSON as the run's own, drawn in one process."""
     import concurrent.futures as cf
     import multiprocessing
 
@@ -173,7 +173,7 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
         raise AssertionError("a section was drawn in the main process")
 
     res, out = run        # its report was drawn in one process (workers=1)
-    monkeypatch.setattr(report_examples, "examples_section", not_here)
+    monkeypatch.setattr(report_examples, "example_figures", not_here)
     monkeypatch.setattr(report_contact, "contact_section", not_here)
     with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",

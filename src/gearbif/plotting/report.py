@@ -482,12 +482,11 @@ def _part_model(case):
         return None
 
 
-def _examples_part(examples, case):
-    """The examples section built in another process: (section, its entries of the JSON)."""
-    from .report_examples import examples_section
+def _example_part(sim, label, case):
+    """The figures of one shown example drawn in another process (:func:`example_figures`)."""
+    from .report_examples import example_figures
 
-    doc: dict = {}
-    return examples_section(examples, _part_model(case), doc), doc
+    return example_figures(sim, label, _part_model(case))
 
 
 def _contact_part(sweeps, branches, case):
@@ -530,10 +529,10 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         beside it as ``NN_<name>.npz`` (:func:`~gearbif.plotting.report_sections.figure_data`);
         created if missing.
     executor : concurrent.futures.Executor, optional
-        Draw the examples section (about half the drawing of a ``gearbif run``
-        report) and the contact section there, e.g. in worker processes, while
-        this process draws the others; the report is the same (drawn here if
-        that fails).
+        Draw the figures of each example (about half the drawing of a ``gearbif
+        run`` report) and the contact section there, e.g. in worker processes,
+        while this process draws the others; the report is the same (drawn here
+        if that fails).
 
     Returns
     -------
@@ -564,11 +563,16 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     doc = {"format": REPORT_FORMAT, "format_version": 1, "title": title, "created": created,
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
-    examples_job = contact_job = None
-    if executor is not None and acc.examples:
-        examples_job = executor.submit(_examples_part, acc.examples, case)
-    if executor is not None and (acc.sweeps or acc.branches):
-        contact_job = executor.submit(_contact_part, acc.sweeps, acc.branches, case)
+    example_jobs, contact_job = {}, None
+    if executor is not None:
+        from .report_examples import shown_examples
+
+        for i, label in shown_examples(acc.examples):   # the costliest figures first
+            sim = acc.examples[i].simulation
+            if sim.success:
+                example_jobs[i] = executor.submit(_example_part, sim, label, case)
+        if acc.sweeps or acc.branches:
+            contact_job = executor.submit(_contact_part, acc.sweeps, acc.branches, case)
     details, model = _case_sections(case, acc, doc)
     from .report_contact import contact_section
     from .report_examples import examples_section
@@ -582,8 +586,13 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
                rs.special_section(special)]
     results[1] = _drawn_elsewhere(
         contact_job, lambda: contact_section(acc.sweeps, acc.branches, model, doc), doc)
-    examples = _drawn_elsewhere(
-        examples_job, lambda: examples_section(acc.examples, model, doc), doc)
+    figures = {}
+    for i, job in example_jobs.items():
+        try:
+            figures[i] = job.result()
+        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
+            pass
+    examples = examples_section(acc.examples, model, doc, figures)
     results = [s for s in results + [examples] if s is not None]
     # the answer first (regimes, special points, jumps), then the results, then the case
     sections = [summary_section(acc.sweeps, acc.maps, special, case, doc)] + results + details

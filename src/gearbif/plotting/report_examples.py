@@ -30,25 +30,66 @@ def _why(verdict: dict) -> str:
     return "\n".join(lines)
 
 
-def examples_section(examples, model, doc: dict) -> rs.Section | None:
-    """One example per distinct verdict: table of all, figures and evidence of each shown one."""
-    from ..io import simulation_summary
+def example_figures(sim, label: str, model) -> tuple[list, dict | None, str | None]:
+    """The figures of one shown example: (blocks, the imbalance's dict or None, a note or None)."""
+    blocks = []
+    slug = re.sub(r"\W+", "_", label)
+    blocks.append(rs.example_figure(sim, f"example_{slug}", label))
+    imb_dict = note = None
+    try:
+        from ..analysis.imbalance import imbalance  # ImportError while it does not exist
+
+        if model is None:
+            raise CaseError("no case to compute the bearing forces with")
+        imb = imbalance(sim, model)
+        blocks.append(rs.imbalance_figure(imb, sim, f"imbalance_{slug}", label))
+        imb_dict = imb.to_dict()
+    except ImportError:
+        note = ("Bearing force orbits (imbalance) are left out: gearbif.analysis.imbalance "
+                "is not available in this installation.")
+    except Exception as exc:  # noqa: BLE001 - the rest of the example stays
+        note = f"Bearing force orbits (imbalance) are left out ({type(exc).__name__}: {exc})."
+    return blocks, imb_dict, note
+
+
+def _order_key(ex):
+    key = rr.verdict_regime_key(ex.verdict, "ok" if ex.simulation.success else "failed")
+    return rr.sort_key(key), str((ex.verdict or {}).get("symmetry"))
+
+
+def shown_examples(examples) -> list[tuple[int, str]]:
+    """(index, label) of the example shown for each distinct verdict, in the report's order."""
     from ..sweeps.verdicts import verdict_key
 
-    if not examples:
-        return None
-    sec = rs.Section("Regimes and example responses", "regimes")
-    shown, rows, doc["examples"] = {}, [], []
+    shown = {}
     for i, ex in enumerate(examples):
         v = ex.verdict
         key = ("failed",) if not ex.simulation.success else ("none",) if v is None else verdict_key(v)
         shown.setdefault(key, i)
+    ordered = sorted(shown.values(), key=lambda i: _order_key(examples[i]))
+    return [(i, rr.swatch(examples[i].verdict, "ok" if examples[i].simulation.success
+                          else examples[i].simulation.status)[0]) for i in ordered]
+
+
+def examples_section(examples, model, doc: dict, figures=None) -> rs.Section | None:
+    """One example per distinct verdict: table of all, figures and evidence of each shown one.
+
+    ``figures``: ``{index: example_figures(...)}`` of shown examples drawn elsewhere
+    (the report's executor, :func:`shown_examples`); the others are drawn here.
+    """
+    from ..io import simulation_summary
+
+    if not examples:
+        return None
+    sec = rs.Section("Regimes and example responses", "regimes")
+    shown = dict(shown_examples(examples))
+    rows, doc["examples"], figures = [], [], dict(figures or {})
     for i, ex in enumerate(examples):
         sim, v = ex.simulation, ex.verdict
         status = "ok" if sim.success else sim.status
         lyap = (v or {}).get("lyapunov") or {}
         lam, err = lyap.get("exponent"), lyap.get("error")
-        first = i in shown.values()
+        first = i in shown
         rows.append([rr.swatch(v, status), rs.fmt((v or {}).get("confidence"), 2),
                      str((v or {}).get("rule") or "—"), rs.fmt(sim.mesh_frequency_hz, 6),
                      rs.fmt(sim.torque, 6), rs.fmt_si(sim.rms("sun.u"), "m") if sim.success else "—",
@@ -67,36 +108,19 @@ def examples_section(examples, model, doc: dict) -> rs.Section | None:
                                 "RMS sun u", "λ₁ [1/s]", "λ₁·T_m", "evidence periods", "shown",
                                 "source"], rows, "Examples and their verdicts"))
     imb_note = None
-
-    def order(i):
-        ex = examples[i]
-        key = rr.verdict_regime_key(ex.verdict, "ok" if ex.simulation.success else "failed")
-        return rr.sort_key(key), str((ex.verdict or {}).get("symmetry"))
-
-    for i in sorted(shown.values(), key=order):
+    for i, label in shown.items():
         ex = examples[i]
         sim, v = ex.simulation, ex.verdict
-        label = rr.swatch(v, "ok" if sim.success else sim.status)[0]
         sec.blocks.append(rs.Para(f"Example: {label} at f_m = {sim.mesh_frequency_hz:.6g} Hz, "
                                   f"T = {sim.torque:.6g} N m ({ex.source or 'in memory'}).", ))
         if not sim.success:
             sec.blocks.append(rs.Para(f"The simulation failed: {sim.status}", note=True))
             continue
-        slug = re.sub(r"\W+", "_", label)
-        sec.blocks.append(rs.example_figure(sim, f"example_{slug}", label))
-        try:
-            from ..analysis.imbalance import imbalance  # ImportError while it does not exist
-
-            if model is None:
-                raise CaseError("no case to compute the bearing forces with")
-            imb = imbalance(sim, model)
-            sec.blocks.append(rs.imbalance_figure(imb, sim, f"imbalance_{slug}", label))
-            doc["examples"][i]["imbalance"] = imb.to_dict()
-        except ImportError:
-            imb_note = ("Bearing force orbits (imbalance) are left out: gearbif.analysis.imbalance "
-                        "is not available in this installation.")
-        except Exception as exc:  # noqa: BLE001 - the rest of the example stays
-            imb_note = f"Bearing force orbits (imbalance) are left out ({type(exc).__name__}: {exc})."
+        blocks, imb, note = figures[i] if i in figures else example_figures(sim, label, model)
+        sec.blocks += blocks
+        if imb is not None:
+            doc["examples"][i]["imbalance"] = imb
+        imb_note = note or imb_note
         if v is not None:
             sec.blocks.append(rs.Details(f"Why {label}: the verdict's evidence", _why(v)))
         else:
