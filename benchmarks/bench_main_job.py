@@ -10,7 +10,10 @@ of the machine's load affects them alike. Printed per tree: the best and median
 wall time, the CPU seconds of its processes (polled from /proc every 0.1 s: the
 last tenth of a second of a process can be missed), the run's own timings from
 ``run.json`` (sweep done, map done, all
-computed, report, as seconds after the computation began), the ratio to the
+computed, report, as seconds after the computation began), the work of the
+verdicts (periods integrated, with the tangent vector, and field evaluations,
+over the sweep's points and the map points computed by the map itself: the cost
+of the evidence apart from the speed of the integration), the ratio to the
 issue's target (20 s quick, 60 s full) and to the first tree, and whether
 every verdict (regime, period and symmetry of the 34 sweep and 68 map points
 of the quick job, 82 and 78 of the full one; map points by torque, direction
@@ -61,6 +64,26 @@ def verdicts(out: Path) -> dict:
     return found
 
 
+def work(out: Path) -> dict:
+    """Periods, tangent periods and field evaluations the run's verdicts integrated.
+
+    Every sweep point, and every map point the map computed itself (not scaled from
+    another torque, not given by the sweep): what the verdicts' evidence cost, apart
+    from the speed of the integration.
+    """
+    budgets = []
+    for line in (out / "sweep.checkpoint.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        if "verdict" in row:
+            budgets.append(row["verdict"].get("budget") or {})
+    for path in sorted((out / "map" / "points").glob("*.json")):
+        p = json.loads(path.read_text())
+        if p.get("scaled_from_torque") is None and p["cost"].get("computed_by") != "sweep":
+            budgets.append(p["verdict"].get("budget") or {})
+    return {k: sum(int(b.get(k) or 0) for b in budgets)
+            for k in ("periods", "tangent_periods", "rhs_evaluations")}
+
+
 def _tree_cpu(root: int, seen: dict) -> None:
     """Record in ``seen`` the CPU seconds so far of ``root`` and its descendants (Linux /proc)."""
     tick = os.sysconf("SC_CLK_TCK")
@@ -109,7 +132,8 @@ def run_job(src: Path, caches: Path, out: Path, case: str, workers: int,
             raise SystemExit(f"bench_main_job: {' '.join(argv)} failed:\n{log.read()[-3000:]}")
     timings = json.loads((out / "run.json").read_text())["timings"]
     cpu = sum(seen.values()) if polled else float("nan")
-    return {"wall": wall, "cpu": cpu, "load": load, "timings": timings, "verdicts": verdicts(out)}
+    return {"wall": wall, "cpu": cpu, "load": load, "timings": timings, "verdicts": verdicts(out),
+            "work": work(out)}
 
 
 def summary(found: dict) -> str:
@@ -160,6 +184,12 @@ def main() -> int:
               f"measured runs {', '.join(f'{w:.1f}' for w in walls)} s (load average {loads})")
         cpus = ", ".join(f"{r['cpu']:.1f}" for r in runs[k])
         print(f"  CPU seconds of the run's processes: {cpus}")
+        w = best["work"]
+        per = ", ".join(f"{r['cpu'] / max(r['work']['rhs_evaluations'], 1) * 1e6:.2f}"
+                        for r in runs[k])
+        print(f"  the verdicts integrated {w['periods']} periods ({w['tangent_periods']} with the "
+              f"tangent vector), {w['rhs_evaluations'] / 1e6:.1f} million field evaluations; "
+              f"CPU seconds per million: {per}")
         print(f"  best {min(walls):.1f} s, median {statistics.median(walls):.1f} s: sweep done "
               f"{t.get('sweep', float('nan')):.1f}, map done {t.get('map', float('nan')):.1f}, "
               f"all computed {t.get('computation', float('nan')):.1f}, report "

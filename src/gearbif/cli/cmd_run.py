@@ -26,10 +26,11 @@ def register(subparsers) -> None:
                     "continuation of the primary resonance; classification of one point per "
                     "distinct regime; everything saved with provenance and summarised in "
                     "DIR/report.html. Sweep, map, continuation and examples share one pool "
-                    "of worker processes. With --quick, once the numba kernels are compiled, "
-                    "the run computes about 60-80 CPU seconds: measured 36-46 s of wall time "
-                    "on an idle 2-core machine, longer when other jobs share it; the first "
-                    "run of a fresh install also compiles and caches the kernels (about 25 s "
+                    "of worker processes. With --quick (the map's chains at the case torque "
+                    "are then the sweep's, computed once), once the numba kernels are "
+                    "compiled, the run computes about 55-70 CPU seconds: measured 35-40 s of "
+                    "wall time on a 2-core machine shared with other jobs, longer on a busier "
+                    "one; the first run of a fresh install also compiles and caches the kernels (about 25 s "
                     "more). Without --quick the grids are finer: about 150 CPU seconds, "
                     "measured 84-90 s on an idle 2-core machine.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
