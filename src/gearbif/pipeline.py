@@ -25,8 +25,8 @@
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
    files (its examples' figures and contact section drawn on workers meanwhile),
    every figure of it also as PNG with the data drawn as NPZ in ``figures/``,
-   and ``run.json``, the manifest of the run (case, options, gearbif version, command line, timings,
-   files, the verdicts of the examples and a digest of the sweep's and the
+   and ``run.json``, the manifest of the run (case, options, gearbif version,
+   command line, timings, files, the verdicts of the examples and a digest of the sweep's and the
    map's verdicts: counts, every undetermined / not settled point with its
    reason, coexisting attractors).
 
@@ -66,6 +66,7 @@ import numpy as np
 
 from ._version import __version__
 from .model.case import Case, CaseError
+from .pipeline_map import map_chains_of_sweep, map_grid, run_map
 from .pipeline_summary import format_summary, run_summary, verdict_digest  # noqa: F401 (re-exported)
 
 RUN_FORMAT = "gearbif.run"
@@ -392,8 +393,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     spec = frequency_sweep_spec(case, lo, hi, opts.points, direction="both", verdict=vo,
                                 checkpoint=out / "sweep.checkpoint.jsonl")
     kept = RepresentativeResponses()    # the examples' recorded responses, from the sweep
-    map_grid = _map_grid(case, opts, lo, hi, notes)
-    shared = _map_chains_of_sweep(case, case_toml, model, opts, spec, map_grid)
+    grid = map_grid(case, opts, lo, hi, notes)
+    shared = map_chains_of_sweep(case, case_toml, model, opts, spec, grid)
     keep = kept if shared is None else Keepers(kept, shared)
     if shared is not None:
         say(f"map: its chains at {case.sun_torque:g} N m are the sweep's branches (the same "
@@ -410,8 +411,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     def map_stage():
         try:
             given = None if shared is None else \
-                shared.given(map_grid.torque.index(float(case.sun_torque)))
-            result = _run_map(case, opts, map_grid, out, None if pool is None else pool.executor,
+                shared.given(grid.torque.index(float(case.sun_torque)))
+            result = run_map(case, opts, grid, out, None if pool is None else pool.executor,
                               n_workers, progress, cmd, say, given)
         except CaseError:
             raise  # e.g. a map of other settings in DIR/map: the user must choose
@@ -499,66 +500,6 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     save_json(_jsonable(manifest), out / "run.json")
     publish(*(p for p in out.rglob("*") if p.is_file()))
     return RunResult(str(out), rep.path, files, summary, timings, tuple(notes))
-
-
-def _map_grid(case, opts, lo, hi, notes):
-    """The map's grid (None: no map, with a note saying why)."""
-    import importlib.util
-
-    if opts.map_points == 0 or not opts.map_torque_factors:
-        return None
-    if importlib.util.find_spec("gearbif.maps") is None:
-        notes.append("map: gearbif.maps is not available")
-        return None
-    if case.sun_torque == 0:
-        notes.append("map: the case torque is 0, no torques to scale; map skipped")
-        return None
-    from .maps import MapGrid
-    from .maps.grid import range_values
-
-    torques = tuple(sorted(float(case.sun_torque * x) for x in opts.map_torque_factors))
-    n = opts.map_points
-    return MapGrid(range_values(lo, hi, n), torques, f"{lo:g}:{hi:g}:{n}",
-                   ",".join(f"{t:g}" for t in torques), "hz", None)
-
-
-def _map_chains_of_sweep(case, case_toml, model, opts, spec, grid):
-    """A :class:`~gearbif.maps.SweepMapPoints` when the map's chains at the case torque are
-    the sweep's branches and are computed (not scaled), else None.
-
-    They are when the map has the sweep's frequencies (exactly), its verdict options
-    are the sweep's, and the case torque is the map's reference torque (the largest,
-    where the response scales with torque) or nothing is scaled.
-    """
-    if grid is None or spec.verdict is None:
-        return None
-    from .maps import SweepMapPoints
-    from .maps.scaled import scaling_plan
-
-    torque = float(case.sun_torque)
-    if torque not in grid.torque or tuple(grid.mesh_frequency_hz) != tuple(spec.values) \
-            or spec.fixed != torque or opts.verdict_options(map_=True) != spec.verdict:
-        return None
-    plan, _ = scaling_plan(model, grid, True)
-    if plan is not None and plan.reference_torque != torque:
-        return None      # that row is scaled from another torque's, not computed
-    return SweepMapPoints(case_toml, torque, grid.mesh_frequency_hz)
-
-
-def _run_map(case, opts, grid, out, pool, n_workers, progress, cmd, say, given=None):
-    if grid is None:
-        return None
-    from .maps import MapOptions, compute_map
-
-    mo = MapOptions(verdict=opts.verdict_options(map_=True))
-    torques = grid.torque
-    say(f"map: {len(grid.mesh_frequency_hz)} frequencies x {len(torques)} torques "
-        f"({', '.join(f'{t:g}' for t in torques)} N m), up and down, a verdict at each point "
-        f"(evidence up to {mo.verdict.max_periods} periods)")
-    resume = (out / "map" / "manifest.json").exists()
-    return compute_map(case, grid, mo, out / "map", resume=resume,
-                       workers=0 if pool is None else n_workers, scheduler=pool,
-                       progress=progress, command_line=cmd, given=given)
 
 
 def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):

@@ -13,7 +13,8 @@ from gearbif.io import load_result
 from gearbif.maps import read_map
 from gearbif.model.casefile import dumps_case, load_case
 from gearbif.model.gear_model import build_model
-from gearbif.pipeline import RunOptions, _map_chains_of_sweep, _map_grid, run_analysis
+from gearbif.pipeline import RunOptions, run_analysis
+from gearbif.pipeline_map import map_chains_of_sweep, map_grid
 from gearbif.sweeps import frequency_sweep_spec
 
 CASE = "masoumi2015-rotational"
@@ -56,8 +57,8 @@ def _shared(opts, case_name="masoumi2015-translational"):
     lo, hi = 1000.0, 9000.0
     spec = frequency_sweep_spec(case, lo, hi, opts.points, direction="both",
                                 verdict=opts.verdict_options())
-    grid = _map_grid(case, opts, lo, hi, [])
-    return _map_chains_of_sweep(case, dumps_case(case), model, opts, spec, grid)
+    grid = map_grid(case, opts, lo, hi, [])
+    return map_chains_of_sweep(case, dumps_case(case), model, opts, spec, grid)
 
 
 def test_quick_runs_share_the_map_chains_and_full_runs_scale_them():
