@@ -25,6 +25,13 @@ def map_grid(case, opts, lo, hi, notes):
                    ",".join(f"{t:g}" for t in torques), "hz", None)
 
 
+def map_options(opts):
+    """The MapOptions of the job's map (its verdicts with the ``map_`` budgets of ``opts``)."""
+    from .maps import MapOptions
+
+    return MapOptions(verdict=opts.verdict_options(map_=True))
+
+
 def map_chains_of_sweep(case, case_toml, model, opts, spec, grid):
     """A :class:`~gearbif.maps.SweepMapPoints` when the map's chains at the case torque are
     the sweep's branches and are computed (not scaled), else None.
@@ -39,21 +46,23 @@ def map_chains_of_sweep(case, case_toml, model, opts, spec, grid):
     from .maps.scaled import scaling_plan
 
     torque = float(case.sun_torque)
+    mo = map_options(opts)
     if torque not in grid.torque or tuple(grid.mesh_frequency_hz) != tuple(spec.values) \
-            or spec.fixed != torque or opts.verdict_options(map_=True) != spec.verdict:
+            or spec.fixed != torque or mo.verdict != spec.verdict:
         return None
-    plan, _ = scaling_plan(model, grid, True)
+    plan, _ = scaling_plan(model, grid, mo.torque_scaling)
     if plan is not None and plan.reference_torque != torque:
         return None      # that row is scaled from another torque's, not computed
     return SweepMapPoints(case_toml, torque, grid.mesh_frequency_hz)
 
 
 def run_map(case, opts, grid, out, pool, n_workers, progress, cmd, say, given=None):
+    """The job's map into ``out/map`` (resumed if there), on ``pool`` when given; None without a grid."""
     if grid is None:
         return None
-    from .maps import MapOptions, compute_map
+    from .maps import compute_map
 
-    mo = MapOptions(verdict=opts.verdict_options(map_=True))
+    mo = map_options(opts)
     torques = grid.torque
     say(f"map: {len(grid.mesh_frequency_hz)} frequencies x {len(torques)} torques "
         f"({', '.join(f'{t:g}' for t in torques)} N m), up and down, a verdict at each point "

@@ -497,16 +497,14 @@ def _contact_part(sweeps, branches, case):
     return contact_section(sweeps, branches, _part_model(case), doc), doc
 
 
-def _drawn_elsewhere(job, draw_here, doc: dict):
-    """A part's section from ``job`` (its JSON entries into ``doc``), or drawn here if that failed."""
-    if job is not None:
-        try:
-            section, part = job.result()
-            doc.update(part)
-            return section
-        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
-            pass
-    return draw_here()
+def _job_result(job):
+    """The result of an executor job; None without one or when it failed (then drawn here)."""
+    if job is None:
+        return None
+    try:
+        return job.result()
+    except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
+        return None
 
 
 def build_report(results, out_path, fmt: str = "html", title: str | None = None,
@@ -580,20 +578,19 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    results = [sweeps_section(acc.sweeps, model, doc, special), None,
-               maps_section(acc.maps, doc, acc.curves),
-               rs.branches_section(acc.branches, acc.sweeps, doc, special),
-               rs.special_section(special)]
-    results[1] = _drawn_elsewhere(
-        contact_job, lambda: contact_section(acc.sweeps, acc.branches, model, doc), doc)
-    figures = {}
-    for i, job in example_jobs.items():
-        try:
-            figures[i] = job.result()
-        except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
-            pass
+    sweeps = sweeps_section(acc.sweeps, model, doc, special)
+    maps = maps_section(acc.maps, doc, acc.curves)
+    branches = rs.branches_section(acc.branches, acc.sweeps, doc, special)
+    contact = _job_result(contact_job)
+    if contact is None:
+        contact = contact_section(acc.sweeps, acc.branches, model, doc)
+    else:
+        contact, part = contact
+        doc.update(part)
+    figures = {i: r for i, job in example_jobs.items() if (r := _job_result(job)) is not None}
     examples = examples_section(acc.examples, model, doc, figures)
-    results = [s for s in results + [examples] if s is not None]
+    results = [s for s in (sweeps, contact, maps, branches, rs.special_section(special), examples)
+               if s is not None]
     # the answer first (regimes, special points, jumps), then the results, then the case
     sections = [summary_section(acc.sweeps, acc.maps, special, case, doc)] + results + details
     sections.append(_provenance_section(acc, doc, out.parent))
