@@ -138,3 +138,27 @@ def test_rational_ratios_are_commensurate():
     rep3 = peak_ratio_incommensurate([2.75], 1.0, tol=1e-3, qmax=3)
     assert rep3.any_incommensurate
     assert rep3.peaks[0].distance == pytest.approx(1 / 12, abs=1e-12)
+
+
+@pytest.mark.parametrize("window", ["boxcar", "hann", "hamming", "blackman"])
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 101, 4096])
+def test_windows_computed_here_are_scipys(window, n):
+    # the cosine-sum windows are computed without importing scipy.signal; the same values
+    from scipy.signal import get_window
+
+    from gearbif.analysis.spectrum import window_values
+
+    np.testing.assert_allclose(window_values(window, n), get_window(window, n, fftbins=True),
+                               rtol=0, atol=2e-15)   # rounding: 4.4e-16 measured
+
+
+def test_other_windows_and_bad_lengths_go_to_scipy():
+    from scipy.signal import get_window
+
+    from gearbif.analysis.spectrum import window_values
+
+    assert np.array_equal(window_values("flattop", 64), get_window("flattop", 64, fftbins=True))
+    with pytest.raises(ValueError):
+        window_values("hann", 0)
+    with pytest.raises(ValueError):
+        window_values("no-such-window", 8)

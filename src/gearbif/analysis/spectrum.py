@@ -46,7 +46,6 @@ from fractions import Fraction
 from math import gcd
 
 import numpy as np
-from scipy.signal import get_window
 
 from gearbif.model.case import CaseError
 
@@ -79,6 +78,34 @@ def _fields_dict(obj) -> dict:
 
 
 _WINDOW_ALIASES = {"rect": "boxcar", "rectangular": "boxcar", "none": "boxcar", "hanning": "hann"}
+
+#: Cosine-sum coefficients a_k of the windows computed here (w_j = sum_k (-1)^k a_k cos(2 pi k j / N)).
+_COSINE_WINDOWS = {"boxcar": (1.0,), "hann": (0.5, 0.5), "hamming": (0.54, 0.46),
+                   "blackman": (0.42, 0.5, 0.08)}
+
+
+def window_values(name: str, n: int) -> np.ndarray:
+    """The periodic (DFT-even) window ``name`` of length ``n``, as ``scipy.signal.get_window``.
+
+    The cosine sums of :data:`_COSINE_WINDOWS` (boxcar, Hann, Hamming, Blackman)
+    are computed here, :math:`w_j = \\sum_k (-1)^k a_k \\cos(2\\pi k j/N)`,
+    j = 0..N-1 (scipy's values to rounding); every other name goes to scipy,
+    imported only then (``scipy.signal`` costs about a second at every start of
+    a process that computes a spectrum). Raises ValueError for an unknown name.
+    """
+    coeffs = _COSINE_WINDOWS.get(name)
+    if coeffs is not None and n <= 1:
+        if n < 1:
+            raise ValueError(f"window length must be a positive integer, got {n}")
+        return np.ones(1)                       # scipy's convention for length 1
+    if coeffs is None:
+        from scipy.signal import get_window
+        return np.asarray(get_window(name, n, fftbins=True), dtype=float)
+    phase = 2.0 * np.pi * np.arange(n) / n
+    w = np.full(n, coeffs[0])
+    for k, a in enumerate(coeffs[1:], start=1):
+        w += (-1.0) ** k * a * np.cos(k * phase)
+    return w
 
 
 def _as_signal(signal, name: str = "signal") -> np.ndarray:
@@ -186,7 +213,7 @@ def amplitude_spectrum(signal, sample_rate: float, window: str = "hann", detrend
         x = x - (slope * t + intercept)
     name = _WINDOW_ALIASES.get(str(window).lower(), str(window))
     try:
-        w = np.asarray(get_window(name, n, fftbins=True), dtype=float)
+        w = window_values(name, n)
     except (ValueError, TypeError) as exc:
         raise CaseError(f"window: unknown window {window!r} ({exc})") from None
     s1, s2 = float(w.sum()), float(np.sum(w * w))

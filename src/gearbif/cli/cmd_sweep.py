@@ -131,8 +131,8 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.io.results import dumps_json, save_json, save_result
     from gearbif.model.casefile import load_case
     from gearbif.model.gear_model import build_model
-    from gearbif.sweeps.sweep import check_sweep_size, frequency_sweep
-    from gearbif.sweeps.workers import check_workers
+    from gearbif.sweeps.server import start_early
+    from gearbif.sweeps.workers import check_workers, process_count
 
     positive_frequency("--from", args.f_from)
     positive_frequency("--to", args.f_to)
@@ -145,6 +145,10 @@ def run(args: argparse.Namespace) -> int:
         raise CaseError(f"--poincare-every: must be between 1 and --periods = {args.periods}, "
                         f"got {args.poincare_every}")
     check_workers(args.workers, "--workers")
+    # the branches' fork server imports while this process does (up and down: two branches)
+    start_early(process_count(args.workers, 2 if args.direction == "both" else 1))
+    from gearbif.sweeps.sweep import check_sweep_size, frequency_sweep
+
     resolve_transient(args, args.verdict)
     opts = options_from(args)
     verdict = _verdict_options(args, opts)

@@ -39,11 +39,10 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
 from ..model.case import CaseError
 from .sweep import SweepSpec, assemble, open_checkpoint, progress_bar, run_branch, run_sweep
+from .server import GUARD_MODULE, WARMUP_MODULE, context  # noqa: F401  (re-exported)
 from .worker_guard import guarded_initializer
 from .workers import check_workers, process_count
 
-WARMUP_MODULE = "gearbif.sweeps._warmup"
-GUARD_MODULE = "gearbif.sweeps._forkserver_guard"
 _QUEUE = None  # set in each worker by _init_worker
 
 
@@ -60,15 +59,10 @@ def warm_up() -> None:
 
 
 def _context(name: str | None):
-    methods = mp.get_all_start_methods()
-    if name is None:
-        name = "forkserver" if "forkserver" in methods else "spawn"
-    if name not in methods:
-        raise CaseError(f"mp_context: start method '{name}' not available here ({', '.join(methods)})")
-    ctx = mp.get_context(name)
-    if name == "forkserver":
-        ctx.set_forkserver_preload([GUARD_MODULE, "__main__", WARMUP_MODULE])
-    return ctx
+    try:
+        return context(name)
+    except ValueError as exc:
+        raise CaseError(str(exc)) from None
 
 
 def _init_worker(q, warm: bool) -> None:
