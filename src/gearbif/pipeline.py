@@ -351,6 +351,11 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     script calling this must guard its entry point with
     ``if __name__ == "__main__":``.
     """
+    from .sweeps.server import start_early
+
+    t_start = time.perf_counter()
+    n_workers = _workers(workers)
+    start_early(n_workers)      # the workers' fork server imports while this process does
     from .io import save_json, save_result
     from .model.casefile import dumps_case, load_case
     from .model.gear_model import build_model
@@ -360,10 +365,8 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     from .sweeps.verdicts import Keepers, RepresentativeResponses
 
     say = log or (lambda msg: None)
-    t_start = time.perf_counter()
     case = case if isinstance(case, Case) else load_case(case)
     opts = options or (RunOptions.quick() if quick else RunOptions())
-    n_workers = _workers(workers)
     case_toml = dumps_case(case)
     out = _prepare_dir(out_dir, case_toml, opts)
     cmd = list(sys.argv if command_line is None else command_line)
@@ -400,7 +403,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         say(f"map: its chains at {case.sun_torque:g} N m are the sweep's branches (the same "
             f"frequencies and budgets): computed once, by the sweep")
     pool = sweep_run = threads = map_job = None
-    jobs = {}
+    jobs, drawn = {}, {}
 
     def submit(name, fn, *args):
         if pool is not None:
@@ -452,7 +455,17 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
             else:                       # (a resumed point) its verdict again, same start
                 submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"],
                        r["torque"], r["start"], vo.to_dict())
-        examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress)
+        def draw_ahead(entries):
+            # the report's example figures, on the workers while the continuation runs
+            if pool is not None and entries:
+                try:
+                    drawn.update(_draw_examples_ahead(entries, case_toml, out, pool.executor))
+                except Exception as exc:  # noqa: BLE001 - the report then draws them itself
+                    notes.append(f"report: the examples' figures were not started early "
+                                 f"({type(exc).__name__}: {exc}); drawn with the report")
+
+        examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress,
+                                         draw_ahead)
     except BaseException:
         if pool is not None:
             pool.terminate()
@@ -485,7 +498,7 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         # from the saved files (the provenance lists them); every figure also as PNG + NPZ
         rep = build_report([out], out / "report.html", title=f"gearbif analysis of {case.name}",
                            figure_dir=out / "figures",
-                           executor=None if pool is None else pool.executor)
+                           executor=None if pool is None else pool.executor, drawn=drawn)
     except BaseException:
         if pool is not None:
             pool.terminate()
@@ -502,7 +515,28 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     return RunResult(str(out), rep.path, files, summary, timings, tuple(notes))
 
 
-def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
+def _draw_examples_ahead(entries, case_toml, out, executor) -> dict:
+    """Start the report's figures of the saved examples ``entries`` on ``executor``.
+
+    Each example as the report will read it (its file, its entry's verdict and
+    source); the futures are ``build_report(..., drawn=...)``'s.
+    """
+    from .io import load_result
+    from .model.casefile import loads_case
+    from .plotting.report import RegimeExample, draw_examples_ahead, example_source
+
+    examples = [RegimeExample(load_result(out / e["file"]), _jsonable(e["verdict"]),
+                              example_source(e)) for e in entries]
+    return draw_examples_ahead(examples, loads_case(case_toml, "run case"), executor)
+
+
+def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress, on_examples=None):
+    """Wait for the examples and save them, call ``on_examples(entries)``, then the continuation.
+
+    The examples come first (those kept from the sweep are done already), so
+    that ``on_examples`` can start on them while the continuation runs.
+    Returns (the examples' entries with their simulations, the branch or None).
+    """
     from tqdm import tqdm
 
     from .io import save_result
@@ -512,16 +546,19 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
     bar = tqdm(total=len(jobs), desc="continuation/examples", unit="job", leave=False,
                disable=not (progress and sys.stderr.isatty()))
     files["examples"] = []
-    for name, fut in jobs.items():
+
+    def take(name):
         try:
-            res = fut.result()
+            return jobs[name].result()
         except Exception as exc:  # noqa: BLE001 - one failed piece leaves the rest
             notes.append(f"{name}: failed ({type(exc).__name__}: {exc})")
+            return None
+        finally:
             bar.update(1)
-            continue
-        bar.update(1)
-        if name == "continuation":
-            branch = res
+
+    for name in [n for n in jobs if n.startswith("example")]:
+        res = take(name)
+        if res is None:
             continue
         r = reps[int(name[len("example"):])]
         sim, verdict = res["simulation"], res["verdict"]
@@ -540,6 +577,10 @@ def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress):
                  "selected_from": {"point": r["origin"], "verdict": list(r["key"])}}
         files["examples"].append(entry)
         examples.append({**entry, "simulation": sim})
+    if on_examples is not None:
+        on_examples(files["examples"])
+    if "continuation" in jobs:
+        branch = take("continuation")
     bar.close()
     return examples, branch
 

@@ -159,22 +159,30 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
 
 
 def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch):
-    """build_report(executor=...) draws the examples' figures and the contact section in other
-    processes (gearbif run does, on its workers; here they may not be drawn in this one): the
-    same report, figures and JSON as the run's own, drawn in one process."""
+    """build_report(executor=...) draws the examples' figures, the contact, sweep and map
+    sections and the mode shapes in other processes (gearbif run does, on its workers; here
+    they may not be drawn in this one): the same report, figures and JSON as the run's own,
+    drawn in one process."""
     import concurrent.futures as cf
     import multiprocessing
 
     import gearbif.plotting.report_contact as report_contact
     import gearbif.plotting.report_examples as report_examples
+    import gearbif.plotting.report_maps as report_maps
+    import gearbif.plotting.report_sections as report_sections
+    import gearbif.plotting.report_sweeps as report_sweeps
     from gearbif.plotting.report import build_report
 
     def not_here(*args):
         raise AssertionError("a section was drawn in the main process")
 
     res, out = run        # its report was drawn in one process (workers=1)
+    assert (out / "map").is_dir() and json.loads((out / "run.json").read_text())["files"]["sweep"]
     monkeypatch.setattr(report_examples, "example_figures", not_here)
     monkeypatch.setattr(report_contact, "contact_section", not_here)
+    monkeypatch.setattr(report_sweeps, "sweeps_section", not_here)
+    monkeypatch.setattr(report_maps, "maps_section", not_here)
+    monkeypatch.setattr(report_sections, "modes_figure", not_here)
     with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
                              title=f"gearbif analysis of {res.summary['case']}", executor=ex)
@@ -188,3 +196,43 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
     assert names and names == sorted(p.name for p in (tmp_path / "there").glob("*.png"))
     for name in names:
         assert (tmp_path / "there" / name).read_bytes() == (out / "figures" / name).read_bytes()
+
+
+def test_examples_drawn_ahead_by_the_run_are_taken_by_the_report(run, tmp_path, monkeypatch):
+    """gearbif run starts the examples' figures while its continuation runs
+    (pipeline._draw_examples_ahead, from the saved example files): build_report(drawn=...)
+    takes them instead of drawing them (here they may not be drawn in this process) and
+    gives the run's report; a figure drawn for another source or label is not taken."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    import gearbif.plotting.report_examples as report_examples
+    from gearbif.pipeline import _draw_examples_ahead
+    from gearbif.plotting.report import build_report
+
+    res, out = run
+    doc = json.loads((out / "run.json").read_text())
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        drawn = _draw_examples_ahead(doc["files"]["examples"], doc["case_toml"], out, ex)
+        assert drawn and all(src.startswith("examples/") for src, _ in drawn)
+        for job in drawn.values():
+            job.result()
+    stray = {(src + " (elsewhere)", label): job for (src, label), job in drawn.items()}
+
+    def not_here(*args):
+        raise AssertionError("an example was drawn in the main process")
+
+    strip = lambda p: {k: v for k, v in json.loads(Path(p).read_text()).items()   # noqa: E731
+                       if k not in ("created", "inputs", "files_read", "runs")}
+    title = f"gearbif analysis of {res.summary['case']}"
+    again = build_report([out], tmp_path / "stray.html", figure_dir=tmp_path / "stray",
+                         title=title, drawn=stray)            # not taken: drawn here
+    monkeypatch.setattr(report_examples, "example_figures", not_here)
+    there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
+                         title=title, drawn=drawn)
+    for rep, folder in ((there, "there"), (again, "stray")):
+        assert strip(rep.json_path) == strip(out / "report.json")
+        names = sorted(p.name for p in (out / "figures").glob("*.png"))
+        assert names == sorted(p.name for p in (tmp_path / folder).glob("*.png"))
+        for name in names:
+            assert (tmp_path / folder / name).read_bytes() == (out / "figures" / name).read_bytes()

@@ -304,7 +304,8 @@ def _primary_case(acc: _Inputs) -> Case | None:
     return None
 
 
-def _case_sections(case, acc: _Inputs, doc: dict) -> list:
+def _case_sections(case, acc: _Inputs, doc: dict, modes_job=None) -> list:
+    """(the case's sections, its model or None); the mode shapes from ``modes_job`` if it has them."""
     from ..model.casefile import dumps_case
     from ..model.gear_model import build_model
 
@@ -339,7 +340,8 @@ def _case_sections(case, acc: _Inputs, doc: dict) -> list:
                                   "full model's modes)."))
     modes.blocks.append(rs.modes_table(model.modal))
     try:
-        modes.blocks.append(rs.modes_figure(model.modal, case))
+        drawn = _job_result(modes_job)
+        modes.blocks.append(drawn if drawn is not None else rs.modes_figure(model.modal, case))
     except Exception as exc:  # noqa: BLE001
         modes.blocks.append(rs.Para(f"Mode shapes left out ({type(exc).__name__}: {exc}).", note=True))
     return [sec, modes], model
@@ -497,9 +499,36 @@ def _contact_part(sweeps, branches, case):
     return contact_section(sweeps, branches, _part_model(case), doc), doc
 
 
+def _modes_part(case):
+    """The mode-shape figure drawn in another process (as :func:`_case_sections` draws it)."""
+    from ..model.gear_model import build_model
+
+    return rs.modes_figure(build_model(case).modal, case)
+
+
+def _sweeps_part(sweeps, case):
+    """The sweep section drawn in another process: (section, its JSON entries, its special points)."""
+    from .report_sweeps import sweeps_section
+
+    doc, special = {}, []
+    return sweeps_section(sweeps, _part_model(case), doc, special), doc, special
+
+
+def _maps_part(maps, curves):
+    """The map section drawn in another process: (section, its JSON entries)."""
+    from .report_maps import maps_section
+
+    doc: dict = {}
+    return maps_section(maps, doc, curves), doc
+
+
 def _job_result(job):
-    """The result of an executor job; None without one or when it failed (then drawn here)."""
-    if job is None:
+    """The result of an executor job; None without one, or when it failed (then drawn here).
+
+    A job no worker has started yet is cancelled and None returned, so that this
+    process draws it itself instead of waiting while the workers are busy.
+    """
+    if job is None or job.cancel():
         return None
     try:
         return job.result()
@@ -507,8 +536,29 @@ def _job_result(job):
         return None
 
 
+def draw_examples_ahead(examples, case, executor) -> dict:
+    """Start drawing the figures of the shown ones of ``examples`` on ``executor`` now.
+
+    ``examples`` are :class:`RegimeExample` s as :func:`build_report` reads them
+    (e.g. from the example files of a run, before the run's other results
+    exist); ``case`` builds the model of the bearing forces. Returns
+    ``{(source, label): future}`` for ``build_report(..., drawn=...)``, which
+    takes a figure from there when the example it reads has that source and
+    label, and draws it itself otherwise. ``gearbif run`` starts them while its
+    continuation is still being computed.
+    """
+    from .report_examples import shown_examples
+
+    jobs = {}
+    for i, label in shown_examples(list(examples)):   # the report's choice and order
+        ex = examples[i]
+        if ex.simulation.success:
+            jobs[(ex.source, label)] = executor.submit(_example_part, ex.simulation, label, case)
+    return jobs
+
+
 def build_report(results, out_path, fmt: str = "html", title: str | None = None,
-                 figure_dir=None, executor=None) -> ReportResult:
+                 figure_dir=None, executor=None, drawn=None) -> ReportResult:
     """Write one analysis report of ``results`` to ``out_path`` (+ JSON beside it).
 
     Parameters
@@ -531,6 +581,10 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         run`` report) and the contact section there, e.g. in worker processes,
         while this process draws the others; the report is the same (drawn here
         if that fails).
+    drawn : dict, optional
+        Example figures whose drawing started earlier (:func:`draw_examples_ahead`),
+        ``{(source, label): future}``: taken for the shown example of that source
+        and label instead of drawing it again (drawn here if the future failed).
 
     Returns
     -------
@@ -562,25 +616,52 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
            "gearbif_version": __version__, "inputs": acc.sources}
     special: list = []
     example_jobs, contact_job = {}, None
-    if executor is not None:
+    if drawn or executor is not None:
         from .report_examples import shown_examples
 
         for i, label in shown_examples(acc.examples):   # the costliest figures first
-            sim = acc.examples[i].simulation
-            if sim.success:
-                example_jobs[i] = executor.submit(_example_part, sim, label, case)
+            ex = acc.examples[i]
+            if not ex.simulation.success:
+                continue
+            job = (drawn or {}).get((ex.source, label))     # drawn ahead (draw_examples_ahead)
+            if job is None and executor is not None:
+                job = executor.submit(_example_part, ex.simulation, label, case)
+            if job is not None:
+                example_jobs[i] = job
+    modes_job = sweeps_job = maps_job = None
+    if executor is not None:     # then the other sections with figures, largest first
+        # (this process asks for the last ones first: any not started by then it draws itself)
         if acc.sweeps or acc.branches:
             contact_job = executor.submit(_contact_part, acc.sweeps, acc.branches, case)
-    details, model = _case_sections(case, acc, doc)
+        if acc.sweeps:
+            sweeps_job = executor.submit(_sweeps_part, acc.sweeps, case)
+        if acc.maps:
+            maps_job = executor.submit(_maps_part, acc.maps, acc.curves)
+        if case is not None:
+            modes_job = executor.submit(_modes_part, case)
+    details, model = _case_sections(case, acc, doc, modes_job)
     from .report_contact import contact_section
     from .report_examples import examples_section
     from .report_maps import maps_section
     from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    sweeps = sweeps_section(acc.sweeps, model, doc, special)
-    maps = maps_section(acc.maps, doc, acc.curves)
-    branches = rs.branches_section(acc.branches, acc.sweeps, doc, special)
+    part = _job_result(maps_job)
+    if part is None:
+        maps = maps_section(acc.maps, doc, acc.curves)
+    else:
+        maps, maps_doc = part
+        doc.update(maps_doc)
+    branches_special: list = []        # (the sweeps' special points come first)
+    branches = rs.branches_section(acc.branches, acc.sweeps, doc, branches_special)
+    part = _job_result(sweeps_job)
+    if part is None:
+        sweeps = sweeps_section(acc.sweeps, model, doc, special)
+    else:
+        sweeps, sweeps_doc, sweeps_special = part
+        doc.update(sweeps_doc)
+        special += sweeps_special
+    special += branches_special
     contact = _job_result(contact_job)
     if contact is None:
         contact = contact_section(acc.sweeps, acc.branches, model, doc)
