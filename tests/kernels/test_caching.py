@@ -93,9 +93,10 @@ def test_a_new_process_loads_the_gear_flow_from_the_cache(rot_model):
         out.stderr[-2000:]
 
 
-def test_a_lyapunov_run_with_one_vector_compiles_only_the_one_column_product(rot_model):
-    """One tangent vector takes the one-column Jacobian product, a kernel of its own: a
-    process that only computes lambda_1 never compiles (nor loads) the many-column one."""
+def test_a_lyapunov_run_with_one_vector_compiles_no_jacobian_product(rot_model):
+    """One tangent vector of a full model rides in the state (kernels.gear_tangent), whose
+    field computes J v itself: a process that only computes lambda_1 never compiles (nor
+    loads) a Jacobian product kernel, neither the one-column nor the many-column one."""
     from gearbif.analysis.lyapunov import gear_lyapunov
 
     assert gear_lyapunov(rot_model, 1800.0, m=1, transient_periods=1, periods=12,
@@ -103,11 +104,12 @@ def test_a_lyapunov_run_with_one_vector_compiles_only_the_one_column_product(rot
     code = (
         "import json, gearbif\n"
         "from gearbif.analysis.lyapunov import gear_lyapunov\n"
-        "from gearbif.kernels import gear\n"
+        "from gearbif.kernels import gear, gear_tangent\n"
         "m = gearbif.build_model(gearbif.load_case('masoumi2015-rotational'))\n"
         "r = gear_lyapunov(m, 1800.0, m=1, transient_periods=1, periods=12, align_periods=2)\n"
-        "print(json.dumps([r.status, len(gear.jvp_one_full.signatures),"
-        " len(gear.jvp_full.signatures) + len(gear.gear_jvp.signatures)]))\n")
+        "print(json.dumps([r.status, len(gear_tangent.rhs_tangent_full.signatures),"
+        " len(gear.jvp_one_full.signatures) + len(gear.jvp_full.signatures)"
+        " + len(gear.gear_jvp.signatures)]))\n")
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
     env["GEARBIF_COMPILE_AHEAD"] = "0"      # nothing compiled ahead "while waiting"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

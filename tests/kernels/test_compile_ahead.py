@@ -53,14 +53,16 @@ def test_types_computed_ahead_are_those_of_the_call(rot_model, with_v):
     assert ahead == tuple(typeof(x) for x in (*system, args, *values, pair))
 
 
-def test_the_lyapunov_kernel_compiled_ahead_is_the_one_called(rot_model):
-    """The Benettin kernel is compiled from the integrator's declared pointer type while
-    the integrator itself is compiled elsewhere: that type must be the compiled
-    integrator's, or the call would compile the kernel a second time."""
+@pytest.mark.parametrize("m", [1, 2])
+def test_the_lyapunov_kernel_compiled_ahead_is_the_one_called(rot_model, m):
+    """The Benettin kernels are compiled from the integrator's declared pointer type while
+    the integrator itself is compiled elsewhere: the declared argument types must be those
+    of the call (one vector of a full model: the tangent in the state; more: the matrix
+    path), or the call would compile the kernel a second time."""
     from gearbif.analysis.lyapunov import gear_lyapunov
-    from gearbif.kernels.lyapunov import benettin_qr
+    from gearbif.kernels.lyapunov import benettin_qr, benettin_tangent
 
-    res = gear_lyapunov(rot_model, 1800.0, m=1, transient_periods=1, periods=12, align_periods=2)
+    res = gear_lyapunov(rot_model, 1800.0, m=m, transient_periods=1, periods=12, align_periods=2)
     assert res.status == "ok"
     y0 = rot_model.equilibrium_state()
     n = y0.size
@@ -71,11 +73,10 @@ def test_the_lyapunov_kernel_compiled_ahead_is_the_one_called(rot_model):
                               np.zeros(rk.N_COUNTERS, dtype=np.int64))
     ready = gi._ready_types(args, values)
     assert rk.integrate.overloads[ready].signature.return_type == gi.INTEGRATE_RETURN
-    declared = gi.integrator_type(ready)
-    gear_kernels = [sig for sig in benettin_qr.overloads if sig[0] == declared]
-    assert len(gear_kernels) == 1
-    assert not [sig for sig in benettin_qr.overloads
-                if sig[1:] == gear_kernels[0][1:] and sig[0] != declared]
+    kernel, declared = ((benettin_tangent, gi._tangent_kernel_types(ready)) if m == 1
+                        else (benettin_qr, gi._benettin_types(ready)))
+    assert declared in kernel.overloads
+    assert [sig for sig in kernel.overloads if sig[0] == declared[0]] == [declared]
 
 
 def test_nothing_is_started_for_a_compiled_kernel(rot_model):

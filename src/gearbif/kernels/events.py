@@ -266,8 +266,11 @@ def return_root(events, args, mode, F, rows, t, h, i, g_lo, g_hi, r_lo, r_hi, yt
 
 @internal
 def event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad):
-    """Uncertainty of h_i implied by the state tolerances: sum_k |dh_i/dy_k| (atol_k + rtol |y_k|)."""
-    n = y.shape[0]
+    """Uncertainty of h_i implied by the state tolerances: sum_k |dh_i/dy_k| (atol_k + rtol |y_k|).
+
+    Over the entries under step-size control (the first ``len(atol)``).
+    """
+    n = atol.shape[0]
     event_grad(i, t, y, mode, args, grad)
     tol = 0.0
     for k in range(n):
@@ -276,17 +279,24 @@ def event_tolerance(event_grad, args, mode, i, t, y, rtol, atol, grad):
 
 
 @internal
-def apply_saltation(rhs, event_grad, args, i, t, y, mode_old, mode_new, V, fm, fp, grad, Vtmp):
-    """V <- S V with the saltation matrix of event i; no-op for a continuous field."""
-    n = y.shape[0]
-    rhs(t, y, mode_old, args, fm)
-    rhs(t, y, mode_new, args, fp)
-    jump = 0.0
-    for k in range(n):
-        jump = max(jump, abs(fp[k] - fm[k]))
-    if jump == 0.0:
-        return
-    event_grad(i, t, y, mode_new, args, grad)
+def field_jumps(fm, fp):
+    """True when the vector field differs across an event (fm before, fp after it)."""
+    for k in range(fm.shape[0]):
+        if fp[k] != fm[k]:
+            return True
+    return False
+
+
+@internal
+def saltation_update(fm, fp, grad, V, Vtmp):
+    """V <- S V with the saltation matrix of an event where the field jumps from fm to fp.
+
+    .. math:: S = I + \\frac{(f^+ - f^-)\\, \\nabla_y h^T}{\\partial_t h + \\nabla_y h \\cdot f^-},
+
+    ``grad = [dh/dy, dh/dt]`` of the event function; no-op when the denominator
+    is zero (a tangential crossing).
+    """
+    n = fm.shape[0]
     den = grad[n]
     for k in range(n):
         den += grad[k] * fm[k]
@@ -303,3 +313,14 @@ def apply_saltation(rhs, event_grad, args, i, t, y, mode_old, mode_new, V, fm, f
     for k in range(n):
         for j in range(m):
             V[k, j] = Vtmp[k, j]
+
+
+@internal
+def apply_saltation(rhs, event_grad, args, i, t, y, mode_old, mode_new, V, fm, fp, grad, Vtmp):
+    """V <- S V with the saltation matrix of event i (:func:`saltation_update`); no-op for a continuous field."""
+    rhs(t, y, mode_old, args, fm)
+    rhs(t, y, mode_new, args, fp)
+    if not field_jumps(fm, fp):
+        return
+    event_grad(i, t, y, mode_new, args, grad)
+    saltation_update(fm, fp, grad, V, Vtmp)

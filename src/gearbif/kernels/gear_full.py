@@ -125,14 +125,14 @@ def _jvp_full(t, mode, G, par, work, V, out):
 
 
 @cached_kernel(inline="always")
-def _jvp_one_column(t, mode, G, par, work, V, out):
-    """:func:`_jvp_full` for one column (one tangent vector: the Lyapunov verdicts).
+def _jvp_one_vector(t, mode, G, par, work, v, out):
+    """out = J v for one tangent vector v (2n,): :func:`_jvp_full` on scalars.
 
-    The same sums in the order of :func:`_rhs_full`, on scalars: the many-column
-    path's BLAS call and row updates cost more than the whole product here
-    (0.44 against 0.9 us on the translational paper case). A kernel of its own
-    (:func:`gearbif.kernels.gear.jvp_one_full`), so that a command compiles only
-    the products it calls.
+    The same sums in the order of :func:`_rhs_full`: the many-column path's BLAS
+    call and row updates cost more than the whole product here (0.44 against
+    0.9 us on the translational paper case). :func:`_jvp_one_column` takes it
+    for a one-column V; :mod:`gearbif.kernels.gear_tangent` for a tangent
+    vector carried in the state.
     """
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
@@ -144,28 +144,39 @@ def _jvp_one_column(t, mode, G, par, work, V, out):
         sk = 0.0
         sc = 0.0
         for j in range(n):      # dense rows, as in _rhs_full
-            sk += kb[i, j] * V[j, 0]
-            sc += c[i, j] * V[n + j, 0]
-        out[n + i, 0] = sk + f * sc
+            sk += kb[i, j] * v[j]
+            sc += c[i, j] * v[n + j]
+        out[n + i] = sk + f * sc
     for m in range(G.kbar.shape[0]):
         if not (mode[m] != 0 or G.b[m] == 0.0):
             continue
         k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
         r = 0.0
         for j in range(6):
-            r += G.w[m, j] * V[G.idx[m, j], 0]
+            r += G.w[m, j] * v[G.idx[m, j]]
         r *= k
         cf = G.cswitch[m] * f
         if cf != 0.0:
-            v = 0.0
+            vb = 0.0
             for j in range(6):
-                v += G.w[m, j] * V[n + G.idx[m, j], 0]
-            r += cf * v
+                vb += G.w[m, j] * v[n + G.idx[m, j]]
+            r += cf * vb
         for j in range(6):
-            out[n + G.idx[m, j], 0] += r * G.w[m, j]
+            out[n + G.idx[m, j]] += r * G.w[m, j]
     for i in range(n):
-        out[i, 0] = V[n + i, 0]
-        out[n + i, 0] *= -G.minv[i] * inv_f2
+        out[i] = v[n + i]
+        out[n + i] *= -G.minv[i] * inv_f2
+
+
+@cached_kernel(inline="always")
+def _jvp_one_column(t, mode, G, par, work, V, out):
+    """:func:`_jvp_full` for one column (one tangent vector: the Lyapunov verdicts).
+
+    :func:`_jvp_one_vector` on the column (a kernel of its own,
+    :func:`gearbif.kernels.gear.jvp_one_full`, so that a command compiles only
+    the products it calls).
+    """
+    _jvp_one_vector(t, mode, G, par, work, V[:, 0], out[:, 0])
 
 
 @cached_kernel(inline="always")

@@ -19,6 +19,10 @@ Runs without variational equations get a Jacobian product that does nothing
 (:func:`gearbif.kernels.noop.no_jvp`), so that a simulation never compiles a
 Jacobian product; runs with one tangent vector get the one-column product
 (``jvp_one``), runs with more the many-column one, each compiled only when used.
+The largest Lyapunov exponent of a full model (one tangent vector, the
+verdicts' evidence) carries its vector in the state instead
+(:func:`tangent_callables`, :mod:`gearbif.kernels.gear_tangent`): the same
+integrator, the same trajectory bit for bit, a quarter to two fifths less time.
 """
 
 import numpy as np
@@ -28,7 +32,7 @@ from numba.core.typing.typeof import Purpose, typeof_impl
 from . import compile_ahead
 from . import gear as gk
 from . import noop
-from .lyapunov import benettin_qr
+from .lyapunov import benettin_qr, benettin_tangent
 from .pairs import PAIR_MODULES
 from .rk import integrate
 
@@ -188,6 +192,24 @@ def _benettin_types(ready_types):
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
+def _tangent_kernel_types(ready_types):
+    """Argument types of :func:`benettin_tangent`'s call, from the integrator's (as
+    :func:`_benettin_types`; the tangent callables have the gear callables' types)."""
+    ctrl = ready_types[6 + 5]
+    own = (_f8, _v, _iv, _f8, _i8, _i8, ctrl, _iv, _m, _m, _m, _iv)
+    return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
+
+
+def _compile_lyapunov(args, args_type, ready, kernel):
+    """Compile the Lyapunov kernel ``kernel`` ("tangent" or "matrix") and the callables it takes."""
+    if kernel == "tangent":
+        tangent_callables(args, args_type)
+        benettin_tangent.compile(_tangent_kernel_types(ready))
+    else:
+        gear_callables(args, 1, args_type)
+        benettin_qr.compile(_benettin_types(ready))
+
+
 #: What a cold first call compiles while the second process compiles the integrator
 #: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
 DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov"})
@@ -198,8 +220,8 @@ def compile_while_waiting(*kernels: str) -> None:
     """Choose what a cold start compiles while it waits for the integrator (:func:`_prepare`).
 
     ``"jacobian_product"`` (the many-column product: monodromies of shooting and
-    continuation) and ``"lyapunov"`` (the Lyapunov kernel with the one-column
-    product: the verdicts' evidence) by default; a command that only simulates
+    continuation) and ``"lyapunov"`` (the one-vector Lyapunov kernel and its
+    callables: the verdicts' evidence) by default; a command that only simulates
     passes nothing, so that its own cold start is not lengthened by kernels it
     never calls.
     """
@@ -210,7 +232,7 @@ def compile_while_waiting(*kernels: str) -> None:
     _COLD_EXTRAS.update(kernels)
 
 
-def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
+def _prepare(args, jvp_columns, method, arg_values, lyapunov=None):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
@@ -218,11 +240,13 @@ def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
     compiles the callables and the pair; it is then loaded from the cache. While
     the second process works, this one would wait: it compiles meanwhile what
     the verdicts, continuation and Lyapunov commands call next
-    (:func:`compile_while_waiting`), the Jacobian product and the Lyapunov
-    kernel (:func:`benettin_qr_gear`, from the integrator's pointer type alone,
-    :func:`integrator_type`; always when ``lyapunov``, the call being that
-    kernel's), so that a first command compiles them in time it would otherwise
-    spend waiting.
+    (:func:`compile_while_waiting`), the Jacobian product and the one-vector
+    Lyapunov kernel of the model's kind with its callables (the tangent in the
+    state for a full model, :func:`benettin_tangent`; the matrix path for a
+    condensed one), from the integrator's pointer type alone
+    (:func:`integrator_type`); ``lyapunov`` ("tangent" or "matrix") names the
+    Lyapunov kernel of the call itself, compiled then in any case. So a first
+    command compiles them in time it would otherwise spend waiting.
     """
     args_type = typeof(args)
     columns = min(int(jvp_columns), 2)
@@ -234,12 +258,14 @@ def _prepare(args, jvp_columns, method, arg_values, lyapunov=False):
             gear_callables(args, columns, args_type)
             gear_pair(args, method, args_type)
             if ahead.process is not None:
+                one_vector = "tangent" if gk.kernels_for(args) is gk.FULL else "matrix"
                 if "lyapunov" in _COLD_EXTRAS:
-                    gear_callables(args, 1, args_type)
+                    _compile_lyapunov(args, args_type, ready, one_vector)
                 if "jacobian_product" in _COLD_EXTRAS:
                     gear_callables(args, 2, args_type)
-                if lyapunov or "lyapunov" in _COLD_EXTRAS:
-                    benettin_qr.compile(_benettin_types(ready))
+                if lyapunov is not None and not ("lyapunov" in _COLD_EXTRAS
+                                                 and lyapunov == one_vector):
+                    _compile_lyapunov(args, args_type, ready, lyapunov)
         except BaseException:
             ahead.cancel()
             raise
@@ -285,16 +311,79 @@ def _integrator_pointer(system, args, values, pair):
     return _pointers(("integrate", arg_types), make)
 
 
+def tangent_callables(args, args_type=None):
+    """(rhs, jvp, events, event_grad, on_event) of the gear with one tangent vector in the state.
+
+    :mod:`gearbif.kernels.gear_tangent` (full models only): the field of
+    ``z = [y, v]``, no Jacobian product, the gear's own event functions and
+    gradients (they read y alone), the contact change with the saltation of v.
+    """
+    from . import gear_tangent as gt
+
+    args_type = typeof(args) if args_type is None else args_type
+
+    def make():
+        fns = (gt.rhs_tangent_full, noop.no_jvp, gk.FULL.events, gk.FULL.event_grad,
+               gt.on_event_tangent_full)
+        return PointerTuple(FunctionPointer(f, s)
+                            for f, s in zip(fns, system_signatures(args_type)))
+    return _pointers(("tangent", args_type), make)
+
+
+def _tangent_in_state(args, Q, ctrl) -> bool:
+    """Whether :func:`benettin_qr_gear` carries its tangent vector in the state (see there)."""
+    return Q.shape[1] == 1 and not ctrl.var_error and gk.kernels_for(args) is gk.FULL
+
+
 def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
                      ev_direction, y_end, log_r, history, y_chunks, counters):
     """:func:`gearbif.kernels.lyapunov.benettin_qr` on the gear callables (cached once).
 
     The same integrator, compiled once for flows and this kernel, and the same
-    method as a simulation (``ctrl.method``).
+    method as a simulation (``ctrl.method``). One tangent vector on a full
+    model without ``ctrl.var_error`` (the verdicts' λ₁) is carried in the
+    state instead (:func:`gearbif.kernels.lyapunov.benettin_tangent`,
+    :mod:`gearbif.kernels.gear_tangent`): the same trajectory, bit for bit,
+    with the exponents equal to rounding, at about three quarters of the cost.
     """
+    if _tangent_in_state(args, Q, ctrl):
+        return _benettin_tangent_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks,
+                                      n_discard, ctrl, ev_direction, y_end, log_r, history,
+                                      y_chunks, counters)
     values = _probe_values(y0, mode, ctrl, ev_direction, counters)
-    system, pair = _prepare(args, Q.shape[1], ctrl.method, values, lyapunov=True)
+    system, pair = _prepare(args, Q.shape[1], ctrl.method, values, lyapunov="matrix")
     integrator = _integrator_pointer(system, args, values, pair)
     return benettin_qr(integrator, *system, args, t0, transient, y0, mode, Q, chunk, n_chunks,
                        n_discard, ctrl, ev_direction, y_end, log_r, history, y_chunks, counters,
                        pair)
+
+
+def _benettin_tangent_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discard, ctrl,
+                           ev_direction, y_end, log_r, history, y_chunks, counters):
+    """:func:`benettin_qr_gear` with the tangent vector in the state (the same outputs)."""
+    n = y0.shape[0]
+    y = np.ascontiguousarray(y0, dtype=np.float64)
+    t = float(t0)
+    if transient > 0.0:         # the transient is a plain flow
+        values = _probe_values(y, mode, ctrl, ev_direction, counters)
+        system, pair = _prepare(args, 0, ctrl.method, values)
+        t_end, y, status, _ = integrate(*system, args, t, t + transient, y, mode, *values[4:],
+                                        pair)
+        if status < 0:
+            y_end[:] = y
+            return t_end, status, -1
+        t += transient
+    z = np.empty(2 * n)
+    z[:n] = y
+    z[n:] = Q[:, 0]
+    values = _probe_values(z, mode, ctrl, ev_direction, counters)
+    _, pair = _prepare(args, 0, ctrl.method, values, lyapunov="tangent")
+    system = tangent_callables(args)
+    integrator = _integrator_pointer(system, args, values, pair)
+    t_end, status, done = benettin_tangent(integrator, *system, args, t, z, mode, float(chunk),
+                                           int(n_chunks), int(n_discard), ctrl, ev_direction,
+                                           log_r, history, y_chunks, counters, pair)
+    y_end[:] = z[:n]
+    if status >= 0 or done > 0:
+        Q[:, 0] = z[n:]
+    return t_end, status, done

@@ -31,7 +31,7 @@ when they are dispatchers (:mod:`gearbif.kernels.caching`).
 import numpy as np
 
 from .caching import cached_kernel
-from .codes import STATUS_NONFINITE, STATUS_OK
+from .codes import C_NFEV, C_NJVP, STATUS_NONFINITE, STATUS_OK
 from .stages import copy_into, copy_matrix
 
 
@@ -156,4 +156,69 @@ def benettin_qr(integrate, rhs, jvp, events, event_grad, on_event, args,
                 V[i, j] = Qn[i, j]
     copy_into(y, y_end)
     copy_matrix(V, Q)
+    return t, STATUS_OK, n_chunks
+
+
+@cached_kernel
+def benettin_tangent(integrate, rhs, jvp, events, event_grad, on_event, args,
+                     t0, z, mode, chunk, n_chunks, n_discard, ctrl, ev_direction,
+                     log_r, history, y_chunks, counters, pair):
+    """:func:`benettin_qr` for one tangent vector carried in the state, ``z = [y, v]``.
+
+    The system is that of :mod:`gearbif.kernels.gear_tangent`: ``rhs`` gives
+    ``[f(t, y), J(t, y) v]``, ``on_event`` applies the saltation matrix to v,
+    and ``ctrl.atol`` covers y alone (the step is controlled on y, as in a
+    plain flow; ``jvp`` is never called). After every chunk v is normalised,
+    ``log_r[c, 0] = log |v|`` and ``history`` as in :func:`benettin_qr`
+    (no transient: the caller integrates it as a plain flow). ``z`` (2n_y,)
+    holds the start and, on return, the end state and the last unit tangent
+    vector; ``y_chunks[c]`` the state after chunk c. Every evaluation of ``rhs``
+    is also counted as a Jacobian product (``C_NJVP``).
+
+    Returns ``(t_end, status, n_done)`` as :func:`benettin_qr`.
+    """
+    n = z.shape[0] // 2
+    nmode = mode.shape[0]
+    nev = ev_direction.shape[0]
+    t_out = np.empty(0)
+    z_out = np.empty((0, 2 * n))
+    mode_out = np.empty((0, nmode), dtype=np.int64)
+    ev_t = np.empty(0)
+    ev_i = np.empty(0, dtype=np.int64)
+    ev_s = np.empty(0, dtype=np.int64)
+    no_term = np.zeros(nev, dtype=np.bool_)
+    no_var = np.empty((2 * n, 0))
+    t = t0
+    acc = 0.0
+    t_start = t0
+    for c in range(n_chunks):
+        t1 = t0 + (c + 1) * chunk
+        fev = counters[C_NFEV]
+        t_end, z_new, status, _ = integrate(
+            rhs, jvp, events, event_grad, on_event, args, t, t1, z, mode, no_var, ctrl,
+            t_out, z_out, mode_out, ev_direction, no_term, ev_t, ev_i, ev_s, counters, pair)
+        counters[C_NJVP] += counters[C_NFEV] - fev
+        copy_into(z_new, z)
+        if status < 0:
+            return t_end, status, c
+        t = t1
+        if y_chunks.shape[0] > 0:
+            for i in range(n):
+                y_chunks[c, i] = z[i]
+        norm = 0.0
+        for i in range(n, 2 * n):
+            norm += z[i] * z[i]
+        norm = np.sqrt(norm)
+        if not (norm > 0.0 and np.isfinite(norm)):
+            # a tangent vector that vanished or overflowed: no finite logarithm
+            return t, STATUS_NONFINITE, c
+        if c == n_discard and n_discard > 0:
+            acc = 0.0
+            t_start = t0 + n_discard * chunk
+        lr = np.log(norm)
+        log_r[c, 0] = lr
+        acc += lr
+        history[c, 0] = acc / (t - t_start)
+        for i in range(n, 2 * n):
+            z[i] /= norm
     return t, STATUS_OK, n_chunks

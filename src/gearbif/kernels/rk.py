@@ -35,6 +35,12 @@ Variational equations V' = J V (monodromy matrix, Lyapunov vectors) are carried
 along when ``V`` has m > 0 columns, with the saltation matrix applied at every
 event where the vector field jumps.
 
+Only the first ``len(ctrl.atol)`` entries of the state are under step-size
+control and the divergence check; entries beyond them are carried along on the
+same steps (a tangent vector appended to the state, whose ``rhs`` computes
+f and J v together: :mod:`gearbif.kernels.gear_tangent`). With ``atol`` as long
+as the state, as every caller but that one passes it, all entries are.
+
 Step-size control (Hairer, Norsett & Wanner, *Solving ODEs I*, II.4): a PI
 controller ``0.9 err^(-0.7/q) err_old^(0.4/q)`` with q the order of the pair
 (q = 5, factors clipped to [0.2, 10]; q = 8, to [1/3, 6] as dop853.f), and
@@ -68,9 +74,9 @@ MAX_DENSE_ROWS = dop853.DENSE_ROWS
 
 
 @njit(cache=True)
-def _escaped(y, bound):
-    """True when some entry is not finite or exceeds the bound in magnitude."""
-    for i in range(y.shape[0]):
+def _escaped(y, bound, n):
+    """True when one of the first n entries is not finite or exceeds the bound in magnitude."""
+    for i in range(n):
         a = abs(y[i])
         if not (a <= bound):
             return True
@@ -114,6 +120,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
     atol = ctrl.atol
     y_bound = ctrl.y_bound
     n = y0.shape[0]
+    n_ctl = ctrl.atol.shape[0]      # the leading entries under step-size control
     m = V.shape[1]
     with_var = m > 0
     with_var_error = with_var and ctrl.var_error
@@ -154,7 +161,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
     max_log = ev_t.shape[0]
     status = STATUS_OK
     t = t0
-    if _escaped(y, y_bound):
+    if _escaped(y, y_bound, n_ctl):
         return t, y, STATUS_DIVERGED, 0
 
     rhs(t, y, mode, args, K[0])
@@ -180,12 +187,12 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
         # automatic initial step (Hairer II.4)
         d0 = 0.0
         d1 = 0.0
-        for i in range(n):
+        for i in range(n_ctl):
             sc = atol[i] + rtol * abs(y[i])
             d0 += (y[i] / sc) ** 2
             d1 += (K[0, i] / sc) ** 2
-        d0 = np.sqrt(d0 / n)
-        d1 = np.sqrt(d1 / n)
+        d0 = np.sqrt(d0 / n_ctl)
+        d1 = np.sqrt(d1 / n_ctl)
         if d0 < 1e-5 or d1 < 1e-5 or not np.isfinite(d1):
             h = 1e-6 * span
         else:
@@ -228,7 +235,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
             counters[C_NREJECT] += 1
             rejected_last = True
             continue
-        if _escaped(ynew, y_bound):
+        if _escaped(ynew, y_bound, n_ctl):
             status = STATUS_DIVERGED
             break
         nsteps += 1

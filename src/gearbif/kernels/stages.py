@@ -133,9 +133,10 @@ def scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, E, rtol, atol):
 
     State entries are scaled by atol_i + rtol max(|y_i|, |y_new,i|), entries of the
     variational matrix (with ``with_var_error``) by rtol (1 + max(|V|, |V_new|)), as
-    CVODES' errconS. The factor h is left to the caller.
+    CVODES' errconS. The factor h is left to the caller. Only the first
+    ``len(atol)`` state entries count (:func:`gearbif.kernels.rk.integrate`).
     """
-    n = y.shape[0]
+    n = atol.shape[0]
     ns = E.shape[0]
     acc = 0.0
     for i in range(n):
@@ -146,11 +147,11 @@ def scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, E, rtol, atol):
     count = n
     if with_var_error:
         m = V.shape[1]
-        for i in range(n):
+        for i in range(V.shape[0]):
             for q in range(m):
                 e = 0.0
                 for s in range(ns):
                     e += E[s] * KV[s, i, q]
                 acc += (e / (rtol * (1.0 + max(abs(V[i, q]), abs(Vnew[i, q]))))) ** 2
-        count += n * m
+        count += V.shape[0] * m
     return acc, count
