@@ -259,30 +259,76 @@ def _done(fn, *args) -> cf.Future:
     return f
 
 
-def _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say, submit):
-    """Submit the primary-resonance branch (module docstring, step 4); its peak [Hz] or None."""
-    import importlib.util
+def _continuation_plan(branches, grid, model, case, case_toml, opts, lo, hi, complete=True):
+    """(peak [Hz], the arguments of :func:`_continuation_task`) of the primary resonance.
 
-    ok = [(b.rms[i], b, i) for b in sweep.branches for i in range(len(b))
+    The largest RMS among the ok points of ``branches`` (module docstring,
+    step 4), the start from the up branch's point at the grid frequency nearest
+    1.2 times the peak. None without an ok point; with ``complete=False``
+    (branches still being computed) also None while the up branch lacks that point.
+    """
+    ok = [(b.rms[i], b, i) for b in branches for i in range(len(b))
           if b.status[i] == "ok" and np.isfinite(b.rms[i])]
-    if opts.continuation_steps <= 0 or not ok:
-        return None
-    if importlib.util.find_spec("gearbif.bifurcation") is None:
-        notes.append("continuation: gearbif.bifurcation is not available")
+    if not ok:
         return None
     _, b, i = max(ok, key=lambda t: t[0])
     peak = float(b.mesh_frequency_hz[i])
-    grid = np.asarray(sweep.values)
+    grid = np.asarray(grid, dtype=float)
     j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
-    up = sweep.branch("up")
+    up = next(b for b in branches if b.direction == "up")
+    at = np.flatnonzero(up.mesh_frequency_hz == grid[j])
+    if at.size == 0 and not complete:
+        return None
+    k = int(at[0])
     y0 = None
-    if up.status[j] == "ok":
-        y0 = model.to_kernel_state(up.final_q[j], up.final_v[j], float(grid[j]))
-    p_to = max(lo, 0.75 * peak)
+    if up.status[k] == "ok":
+        y0 = model.to_kernel_state(up.final_q[k], up.final_v[k], float(grid[j]))
+    return peak, (case_toml, float(grid[j]), max(lo, 0.75 * peak), float(case.sun_torque), y0,
+                  opts.continuation_steps, opts.rtol)
+
+
+def _same_plan(a, b) -> bool:
+    """Whether two continuation plans (:func:`_continuation_plan`) are the same computation."""
+    (pa, xa), (pb, xb) = a, b
+    same_start = (xa[4] is None and xb[4] is None) or (
+        xa[4] is not None and xb[4] is not None and np.array_equal(xa[4], xb[4]))
+    return pa == pb and xa[:4] == xb[:4] and xa[5:] == xb[5:] and same_start
+
+
+def _continuation_available(opts, notes) -> bool:
+    """Whether the run continues a branch; a note in ``notes`` when it cannot."""
+    import importlib.util
+
+    if opts.continuation_steps <= 0:
+        return False
+    if importlib.util.find_spec("gearbif.bifurcation") is None:
+        notes.append("continuation: gearbif.bifurcation is not available")
+        return False
+    return True
+
+
+def _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say, submit,
+                         jobs, early=None):
+    """Submit the primary-resonance branch (module docstring, step 4); its peak [Hz] or None.
+
+    ``early`` = (plan, future) of a continuation started while the sweep was not
+    done (:func:`_continuation_plan` of its branches then): taken when its plan
+    is this one, else cancelled (if no worker has started it) and replaced.
+    """
+    plan = _continuation_plan(sweep.branches, sweep.values, model, case, case_toml, opts, lo, hi)
+    if plan is None or not _continuation_available(opts, notes):
+        return None
+    peak, task_args = plan
     say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
-        f"{grid[j]:g} -> {p_to:g} Hz, up to {opts.continuation_steps} steps")
-    submit("continuation", _continuation_task, case_toml, float(grid[j]), p_to,
-           float(case.sun_torque), y0, opts.continuation_steps, opts.rtol)
+        f"{task_args[1]:g} -> {task_args[2]:g} Hz, up to {opts.continuation_steps} steps"
+        + (" (started when a sweep branch was done)" if early and _same_plan(early[0], plan)
+           else ""))
+    if early is not None and _same_plan(early[0], plan):
+        jobs["continuation"] = early[1]
+    else:
+        if early is not None:
+            early[1].cancel()
+        submit("continuation", _continuation_task, *task_args)
     return peak
 
 
@@ -403,7 +449,21 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         say(f"map: its chains at {case.sun_torque:g} N m are the sweep's branches (the same "
             f"frequencies and budgets): computed once, by the sweep")
     pool = sweep_run = threads = map_job = None
-    jobs, drawn = {}, {}
+    jobs, drawn, early = {}, {}, {}
+
+    def start_continuation_early(records):
+        # a branch is done and its worker free while the other runs: start the continuation
+        # from the resonance found so far (taken if the whole sweep's is the same; it queues
+        # behind the map points already submitted)
+        if early or not _continuation_available(opts, []):
+            return
+        from .sweeps.result import SweepBranch
+
+        branches = [SweepBranch.from_records(d, records[0][d]) for d in spec.directions]
+        plan = _continuation_plan(branches, spec.values, model, case, case_toml, opts, lo, hi,
+                                  complete=False)
+        if plan is not None:
+            early["continuation"] = (plan, pool.executor.submit(_continuation_task, *plan[1]))
 
     def submit(name, fn, *args):
         if pool is not None:
@@ -432,14 +492,14 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
             if shared is None:        # the map's points queue behind the branches
                 threads = cf.ThreadPoolExecutor(max_workers=1)
                 map_job = threads.submit(map_stage)
-            sweep = sweep_run.collect()[0]
+            sweep = sweep_run.collect(start_continuation_early)[0]
         else:
             sweep = run_sweep(spec, progress, keep=keep)
         save_result(sweep, out / "sweep.npz", command_line=cmd)
         files["sweep"] = "sweep.npz"
         stage("sweep", t0)
         peak = _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say,
-                                    submit)
+                                    submit, jobs, early.get("continuation"))
         map_result, timings["map"] = map_job.result() if map_job is not None else map_stage()
         if map_result is not None:
             files["map"] = "map"

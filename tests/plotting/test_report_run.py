@@ -158,14 +158,18 @@ def test_cli_report_writes_the_figures_of_a_run_folder(run, tmp_path, capsys):
     assert err.startswith("gearbif: error: --figures:") and err.count("\n") == 1
 
 
-def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch):
+@pytest.mark.parametrize("draw_unstarted_here", [False, True])
+def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, monkeypatch,
+                                                                 draw_unstarted_here):
     """build_report(executor=...) draws the examples' figures, the contact, sweep and map
-    sections and the mode shapes in other processes (gearbif run does, on its workers; here
-    they may not be drawn in this one): the same report, figures and JSON as the run's own,
-    drawn in one process."""
+    sections and the mode shapes in other processes (gearbif run does, on its workers; here,
+    with DRAW_UNSTARTED_HERE off, they may not be drawn in this one; with it on, the parts no
+    worker has started yet when they are needed are drawn here): the same report, figures and
+    JSON as the run's own, drawn in one process."""
     import concurrent.futures as cf
     import multiprocessing
 
+    import gearbif.plotting.report as report
     import gearbif.plotting.report_contact as report_contact
     import gearbif.plotting.report_examples as report_examples
     import gearbif.plotting.report_maps as report_maps
@@ -178,11 +182,13 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
 
     res, out = run        # its report was drawn in one process (workers=1)
     assert (out / "map").is_dir() and json.loads((out / "run.json").read_text())["files"]["sweep"]
-    monkeypatch.setattr(report_examples, "example_figures", not_here)
-    monkeypatch.setattr(report_contact, "contact_section", not_here)
-    monkeypatch.setattr(report_sweeps, "sweeps_section", not_here)
-    monkeypatch.setattr(report_maps, "maps_section", not_here)
-    monkeypatch.setattr(report_sections, "modes_figure", not_here)
+    monkeypatch.setattr(report, "DRAW_UNSTARTED_HERE", draw_unstarted_here)
+    if not draw_unstarted_here:
+        monkeypatch.setattr(report_examples, "example_figures", not_here)
+        monkeypatch.setattr(report_contact, "contact_section", not_here)
+        monkeypatch.setattr(report_sweeps, "sweeps_section", not_here)
+        monkeypatch.setattr(report_maps, "maps_section", not_here)
+        monkeypatch.setattr(report_sections, "modes_figure", not_here)
     with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         there = build_report([out], tmp_path / "there.html", figure_dir=tmp_path / "there",
                              title=f"gearbif analysis of {res.summary['case']}", executor=ex)

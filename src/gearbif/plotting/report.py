@@ -522,13 +522,18 @@ def _maps_part(maps, curves):
     return maps_section(maps, doc, curves), doc
 
 
+#: A part no worker has started when this process needs it is drawn here (:func:`_job_result`).
+DRAW_UNSTARTED_HERE = True
+
+
 def _job_result(job):
     """The result of an executor job; None without one, or when it failed (then drawn here).
 
     A job no worker has started yet is cancelled and None returned, so that this
-    process draws it itself instead of waiting while the workers are busy.
+    process draws it itself instead of waiting while the workers are busy
+    (:data:`DRAW_UNSTARTED_HERE`).
     """
-    if job is None or job.cancel():
+    if job is None or (DRAW_UNSTARTED_HERE and job.cancel()):
         return None
     try:
         return job.result()

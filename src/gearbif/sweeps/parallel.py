@@ -178,11 +178,17 @@ class SweepRun:
             self.futures[pool.executor.submit(_run_task, t, self.specs[i], d,
                                               list(self.records[t]), keep)] = t
 
-    def collect(self) -> list:
-        """Receive the points until every branch is finished; the SweepResults, in order."""
+    def collect(self, on_branch_done=None) -> list:
+        """Receive the points until every branch is finished; the SweepResults, in order.
+
+        ``on_branch_done(records)``, if given, is called in this process each time a
+        branch has all its points while others are still running, with
+        ``records[i][direction]`` the point records of spec i received so far (copies,
+        each branch's in computation order): e.g. to start work on the free worker.
+        """
         try:
             if self.futures:
-                self._receive()
+                self._receive(on_branch_done)
         finally:
             self.close()
         elapsed = time.perf_counter() - self.wall
@@ -192,9 +198,10 @@ class SweepRun:
             out.append(assemble(s, recs, resumed=self.resumed[i], wall_seconds=elapsed))
         return out
 
-    def _receive(self) -> None:
+    def _receive(self, on_branch_done=None) -> None:
         q, futures = self.pool.queue, self.futures
         total = sum(len(s.values) * len(s.directions) for s in self.specs)
+        branch_left = dict(self.remaining)
         with progress_bar(total, sum(self.resumed), self.progress, "sweeps") as bar:
             left = sum(self.remaining.values())
             while left > 0:
@@ -212,11 +219,21 @@ class SweepRun:
                     ckpt.append(rec)
                 left -= 1
                 bar.update(1)
+                branch_left[t] -= 1
+                if on_branch_done is not None and branch_left[t] == 0 and left > 0:
+                    on_branch_done(self._records_so_far())
         for fut in futures:
             _, kept = fut.result()
             if kept is not None:
                 self.keep.update(kept)
         self.pool.sweeping = False
+
+    def _records_so_far(self) -> list[dict]:
+        """``[{direction: records}]`` per spec, copies of what has been received."""
+        out = [{d: [] for d in s.directions} for s in self.specs]
+        for t, (i, d) in enumerate(self.tasks):
+            out[i][d] = list(self.records[t])
+        return out
 
     def close(self) -> None:
         """Close the checkpoint files (collect does it)."""
