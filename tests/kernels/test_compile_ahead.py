@@ -145,6 +145,8 @@ def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
     try:
         gi.compile_while_waiting("jacobian_product")
         assert gi._COLD_EXTRAS == {"jacobian_product"}
+        gi.compile_while_waiting("jacobian_product", "lyapunov_spectrum")
+        assert gi._COLD_EXTRAS == {"jacobian_product", "lyapunov_spectrum"}
         gi.compile_while_waiting()
         assert not gi._COLD_EXTRAS
         with pytest.raises(ValueError, match="unknown kernels"):

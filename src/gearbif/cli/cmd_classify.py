@@ -230,6 +230,9 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     model = build_model(with_condensation(load_case(args.case), args))
     if args.exponents is not None and args.exponents > 2 * model.n:
         raise CaseError(f"--exponents: at most {2 * model.n} for this case (2 x free coordinates)")
+    if args.exponents != 1:     # several exponents: the matrix path's kernels, not the verdicts'
+        from gearbif.kernels.gear_integrate import compile_while_waiting
+        compile_while_waiting("jacobian_product", "lyapunov_spectrum")
     res = gear_lyapunov(model, f, torque=args.torque, m=args.exponents,
                         transient_periods=args.transient, periods=args.periods, rtol=args.rtol)
     rec = {"case": model.case.name, "mesh_frequency_hz": f,

@@ -200,19 +200,25 @@ def _tangent_kernel_types(ready_types):
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
-def _compile_lyapunov(args, args_type, ready, kernel):
-    """Compile the Lyapunov kernel ``kernel`` ("tangent" or "matrix") and the callables it takes."""
+def _compile_lyapunov(args, args_type, ready, kernel, columns=1):
+    """Compile a Lyapunov kernel and the callables it takes.
+
+    ``kernel``: "tangent" (one vector in the state, :func:`benettin_tangent`) or
+    "matrix" (:func:`benettin_qr` with the Jacobian product of ``columns`` columns).
+    """
     if kernel == "tangent":
         tangent_callables(args, args_type)
         benettin_tangent.compile(_tangent_kernel_types(ready))
     else:
-        gear_callables(args, 1, args_type)
+        gear_callables(args, columns, args_type)
         benettin_qr.compile(_benettin_types(ready))
 
 
 #: What a cold first call compiles while the second process compiles the integrator
 #: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
 DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov"})
+#: Every name :func:`compile_while_waiting` takes.
+COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum"}
 _COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 
 
@@ -221,11 +227,12 @@ def compile_while_waiting(*kernels: str) -> None:
 
     ``"jacobian_product"`` (the many-column product: monodromies of shooting and
     continuation) and ``"lyapunov"`` (the one-vector Lyapunov kernel and its
-    callables: the verdicts' evidence) by default; a command that only simulates
-    passes nothing, so that its own cold start is not lengthened by kernels it
-    never calls.
+    callables: the verdicts' evidence) by default; ``"lyapunov_spectrum"`` the
+    kernel of several exponents (with ``"jacobian_product"``: ``gearbif
+    lyapunov``); a command that only simulates passes nothing, so that its own
+    cold start is not lengthened by kernels it never calls.
     """
-    unknown = set(kernels) - DEFAULT_COLD_EXTRAS
+    unknown = set(kernels) - COLD_EXTRAS
     if unknown:
         raise ValueError(f"compile_while_waiting: unknown kernels {sorted(unknown)}")
     _COLD_EXTRAS.clear()
@@ -263,9 +270,11 @@ def _prepare(args, jvp_columns, method, arg_values, lyapunov=None):
                     _compile_lyapunov(args, args_type, ready, one_vector)
                 if "jacobian_product" in _COLD_EXTRAS:
                     gear_callables(args, 2, args_type)
+                if "lyapunov_spectrum" in _COLD_EXTRAS:
+                    _compile_lyapunov(args, args_type, ready, "matrix", 2)
                 if lyapunov is not None and not ("lyapunov" in _COLD_EXTRAS
                                                  and lyapunov == one_vector):
-                    _compile_lyapunov(args, args_type, ready, lyapunov)
+                    _compile_lyapunov(args, args_type, ready, lyapunov, max(columns, 1))
         except BaseException:
             ahead.cancel()
             raise
