@@ -23,18 +23,22 @@
    its entry of ``run.json``: whether the response had to be computed again,
    see below);
 6. the **report** ``report.html`` (+ ``report.json``), built from the saved
-   files (its examples' figures and contact section drawn on workers meanwhile),
+   files (its figures drawn on the workers: the examples' from the moment they
+   are saved, the sections' while this process draws what they have not started),
    every figure of it also as PNG with the data drawn as NPZ in ``figures/``,
    and ``run.json``, the manifest of the run (case, options, gearbif version,
    command line, timings, files, the verdicts of the examples and a digest of the sweep's and the
    map's verdicts: counts, every undetermined / not settled point with its
    reason, coexisting attractors).
 
-Steps 2-5 share one pool of warm worker processes: the sweep's two branches
-are submitted first (the longest chains), the map's points queue behind them
-and run while the sweep goes on, the continuation starts as soon as the sweep
-is finished, and the examples take the recorded responses the sweep's
-verdicts made. Nothing is computed twice: when the map has the sweep's
+Steps 2-5 share one pool of warm worker processes, whose fork server is
+started before this process imports the pipeline (:mod:`gearbif.sweeps.server`):
+the sweep's two branches are submitted first (the longest chains), the map's
+points queue behind them and run while the sweep goes on, the continuation
+starts when the first branch is done, from the resonance found so far (kept
+if the whole sweep's resonance gives the same start, else started again:
+:mod:`gearbif.pipeline_continuation`), and the examples take the recorded
+responses the sweep's verdicts made. Nothing is computed twice: when the map has the sweep's
 frequencies and budgets and the case torque is one it computes (``--quick``:
 torques 0.5 and 1 times the case torque, the smaller scaled from the larger),
 its chains at the case torque *are* the sweep's branches, so the sweep hands
@@ -66,6 +70,9 @@ import numpy as np
 
 from ._version import __version__
 from .model.case import Case, CaseError
+from .pipeline_continuation import (continuation_available, continuation_plan,
+                                    continuation_task, submit_continuation)
+from .pipeline_examples import collect_jobs, draw_examples_ahead, example_label, example_task
 from .pipeline_map import map_chains_of_sweep, map_grid, run_map
 from .pipeline_summary import format_summary, run_summary, verdict_digest  # noqa: F401 (re-exported)
 
@@ -218,118 +225,14 @@ def representative_points(sweep, limit: int = 6) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- worker tasks
-def _example_task(case_toml: str, f_hz: float, torque: float, start, verdict: dict) -> dict:
-    """The verdict of a sweep point again, from its start state: (stored form, recorded response)."""
-    from .analysis.verdict import VerdictOptions, classify_operating_point
-    from .model.casefile import loads_case
-    from .model.gear_model import build_model
-    from .sweeps.verdicts import verdict_record
-
-    model = build_model(loads_case(case_toml, "run case"))
-    v = classify_operating_point(model, f_hz, torque=torque,
-                                 options=VerdictOptions.from_dict(verdict),
-                                 initial_state=None if start is None else
-                                 (np.asarray(start[0], float), np.asarray(start[1], float)))
-    record, timing = verdict_record(v)
-    return {"verdict": record, "seconds": timing.get("wall_seconds"), "simulation": v.record,
-            "status": v.status, "computed_again": True}
-
-
-def _continuation_task(case_toml: str, p_from: float, p_to: float, torque: float, y0, steps: int,
-                       rtol: float):
-    """Period-1 branch in mesh frequency from the kernel state y0 at p_from."""
-    from .bifurcation import OrbitContinuationOptions, continue_orbits
-    from .model.casefile import loads_case
-
-    case = loads_case(case_toml, "run case")
-    opts = OrbitContinuationOptions(max_steps=steps, rtol=max(min(rtol, 1e-8), 1e-10))
-    branch = continue_orbits(case, p_from, p_to, parameter="mesh_frequency", torque=torque,
-                             period=1, initial=None if y0 is None else np.asarray(y0, float),
-                             options=opts)
-    return replace(branch, engine_branch=None), asdict(opts)
-
-
 def _done(fn, *args) -> cf.Future:
     """A finished future of ``fn(*args)`` computed here (its exception kept, as a pool's)."""
     f = cf.Future()
     try:
         f.set_result(fn(*args))
-    except Exception as exc:  # noqa: BLE001 - reported as a note by _collect_jobs
+    except Exception as exc:  # noqa: BLE001 - reported as a note by collect_jobs
         f.set_exception(exc)
     return f
-
-
-def _continuation_plan(branches, grid, model, case, case_toml, opts, lo, hi, complete=True):
-    """(peak [Hz], the arguments of :func:`_continuation_task`) of the primary resonance.
-
-    The largest RMS among the ok points of ``branches`` (module docstring,
-    step 4), the start from the up branch's point at the grid frequency nearest
-    1.2 times the peak. None without an ok point; with ``complete=False``
-    (branches still being computed) also None while the up branch lacks that point.
-    """
-    ok = [(b.rms[i], b, i) for b in branches for i in range(len(b))
-          if b.status[i] == "ok" and np.isfinite(b.rms[i])]
-    if not ok:
-        return None
-    _, b, i = max(ok, key=lambda t: t[0])
-    peak = float(b.mesh_frequency_hz[i])
-    grid = np.asarray(grid, dtype=float)
-    j = int(np.argmin(np.abs(grid - min(hi, 1.2 * peak))))
-    up = next(b for b in branches if b.direction == "up")
-    at = np.flatnonzero(up.mesh_frequency_hz == grid[j])
-    if at.size == 0 and not complete:
-        return None
-    k = int(at[0])
-    y0 = None
-    if up.status[k] == "ok":
-        y0 = model.to_kernel_state(up.final_q[k], up.final_v[k], float(grid[j]))
-    return peak, (case_toml, float(grid[j]), max(lo, 0.75 * peak), float(case.sun_torque), y0,
-                  opts.continuation_steps, opts.rtol)
-
-
-def _same_plan(a, b) -> bool:
-    """Whether two continuation plans (:func:`_continuation_plan`) are the same computation."""
-    (pa, xa), (pb, xb) = a, b
-    same_start = (xa[4] is None and xb[4] is None) or (
-        xa[4] is not None and xb[4] is not None and np.array_equal(xa[4], xb[4]))
-    return pa == pb and xa[:4] == xb[:4] and xa[5:] == xb[5:] and same_start
-
-
-def _continuation_available(opts, notes) -> bool:
-    """Whether the run continues a branch; a note in ``notes`` when it cannot."""
-    import importlib.util
-
-    if opts.continuation_steps <= 0:
-        return False
-    if importlib.util.find_spec("gearbif.bifurcation") is None:
-        notes.append("continuation: gearbif.bifurcation is not available")
-        return False
-    return True
-
-
-def _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say, submit,
-                         jobs, early=None):
-    """Submit the primary-resonance branch (module docstring, step 4); its peak [Hz] or None.
-
-    ``early`` = (plan, future) of a continuation started while the sweep was not
-    done (:func:`_continuation_plan` of its branches then): taken when its plan
-    is this one, else cancelled (if no worker has started it) and replaced.
-    """
-    plan = _continuation_plan(sweep.branches, sweep.values, model, case, case_toml, opts, lo, hi)
-    if plan is None or not _continuation_available(opts, notes):
-        return None
-    peak, task_args = plan
-    say(f"continuation: primary resonance near {peak:g} Hz, period-1 orbits "
-        f"{task_args[1]:g} -> {task_args[2]:g} Hz, up to {opts.continuation_steps} steps"
-        + (" (started when a sweep branch was done)" if early and _same_plan(early[0], plan)
-           else ""))
-    if early is not None and _same_plan(early[0], plan):
-        jobs["continuation"] = early[1]
-    else:
-        if early is not None:
-            early[1].cancel()
-        submit("continuation", _continuation_task, *task_args)
-    return peak
 
 
 # --------------------------------------------------------------------------- the run
@@ -363,12 +266,6 @@ def _prepare_dir(out_dir, case_toml: str, opts: RunOptions) -> Path:
     (out / "examples").mkdir(parents=True, exist_ok=True)
     return out
 
-
-def _label(key) -> str:
-    """File-name label of a verdict key: ``period2``, ``chaotic_symmetry_broken``."""
-    base = f"period{key[1]}" if key[0] == "periodic" else key[0]
-    sym = key[2] if len(key) > 2 else None
-    return base if sym in (None, "not applicable") else f"{base}_{sym.replace(' ', '_')}"
 
 
 def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None, *,
@@ -455,15 +352,15 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         # a branch is done and its worker free while the other runs: start the continuation
         # from the resonance found so far (taken if the whole sweep's is the same; it queues
         # behind the map points already submitted)
-        if early or not _continuation_available(opts, []):
+        if early or not continuation_available(opts, []):
             return
         from .sweeps.result import SweepBranch
 
         branches = [SweepBranch.from_records(d, records[0][d]) for d in spec.directions]
-        plan = _continuation_plan(branches, spec.values, model, case, case_toml, opts, lo, hi,
+        plan = continuation_plan(branches, spec.values, model, case, case_toml, opts, lo, hi,
                                   complete=False)
         if plan is not None:
-            early["continuation"] = (plan, pool.executor.submit(_continuation_task, *plan[1]))
+            early["continuation"] = (plan, pool.executor.submit(continuation_task, *plan[1]))
 
     def submit(name, fn, *args):
         if pool is not None:
@@ -498,13 +395,13 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
         save_result(sweep, out / "sweep.npz", command_line=cmd)
         files["sweep"] = "sweep.npz"
         stage("sweep", t0)
-        peak = _submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say,
+        peak = submit_continuation(sweep, model, case, case_toml, opts, lo, hi, notes, say,
                                     submit, jobs, early.get("continuation"))
         map_result, timings["map"] = map_job.result() if map_job is not None else map_stage()
         if map_result is not None:
             files["map"] = "map"
         reps = representative_points(sweep, opts.max_examples)
-        where = ", ".join(f"{_label(r['key'])} at {r['mesh_frequency_hz']:g} Hz" for r in reps)
+        where = ", ".join(f"{example_label(r['key'])} at {r['mesh_frequency_hz']:g} Hz" for r in reps)
         say(f"examples: {len(reps)} representative points ({where})")
         for k, r in enumerate(reps):
             response = kept.get(r["direction"], r["index"])
@@ -513,18 +410,18 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
                     "verdict": r["verdict"], "seconds": r["seconds"], "simulation": sim,
                     "status": "ok", "computed_again": False})
             else:                       # (a resumed point) its verdict again, same start
-                submit(f"example{k}", _example_task, case_toml, r["mesh_frequency_hz"],
+                submit(f"example{k}", example_task, case_toml, r["mesh_frequency_hz"],
                        r["torque"], r["start"], vo.to_dict())
         def draw_ahead(entries):
             # the report's example figures, on the workers while the continuation runs
             if pool is not None and entries:
                 try:
-                    drawn.update(_draw_examples_ahead(entries, case_toml, out, pool.executor))
+                    drawn.update(draw_examples_ahead(entries, case_toml, out, pool.executor))
                 except Exception as exc:  # noqa: BLE001 - the report then draws them itself
                     notes.append(f"report: the examples' figures were not started early "
                                  f"({type(exc).__name__}: {exc}); drawn with the report")
 
-        examples, branch = _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress,
+        examples, branch = collect_jobs(jobs, reps, case, out, cmd, notes, files, progress,
                                          draw_ahead)
     except BaseException:
         if pool is not None:
@@ -573,76 +470,6 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
     save_json(_jsonable(manifest), out / "run.json")
     publish(*(p for p in out.rglob("*") if p.is_file()))
     return RunResult(str(out), rep.path, files, summary, timings, tuple(notes))
-
-
-def _draw_examples_ahead(entries, case_toml, out, executor) -> dict:
-    """Start the report's figures of the saved examples ``entries`` on ``executor``.
-
-    Each example as the report will read it (its file, its entry's verdict and
-    source); the futures are ``build_report(..., drawn=...)``'s.
-    """
-    from .io import load_result
-    from .model.casefile import loads_case
-    from .plotting.report import RegimeExample, draw_examples_ahead, example_source
-
-    examples = [RegimeExample(load_result(out / e["file"]), _jsonable(e["verdict"]),
-                              example_source(e)) for e in entries]
-    return draw_examples_ahead(examples, loads_case(case_toml, "run case"), executor)
-
-
-def _collect_jobs(jobs, reps, case, out, cmd, notes, files, progress, on_examples=None):
-    """Wait for the examples and save them, call ``on_examples(entries)``, then the continuation.
-
-    The examples come first (those kept from the sweep are done already), so
-    that ``on_examples`` can start on them while the continuation runs.
-    Returns (the examples' entries with their simulations, the branch or None).
-    """
-    from tqdm import tqdm
-
-    from .io import save_result
-    from .sweeps.fields import jsonable
-
-    examples, branch = [], None
-    bar = tqdm(total=len(jobs), desc="continuation/examples", unit="job", leave=False,
-               disable=not (progress and sys.stderr.isatty()))
-    files["examples"] = []
-
-    def take(name):
-        try:
-            return jobs[name].result()
-        except Exception as exc:  # noqa: BLE001 - one failed piece leaves the rest
-            notes.append(f"{name}: failed ({type(exc).__name__}: {exc})")
-            return None
-        finally:
-            bar.update(1)
-
-    for name in [n for n in jobs if n.startswith("example")]:
-        res = take(name)
-        if res is None:
-            continue
-        r = reps[int(name[len("example"):])]
-        sim, verdict = res["simulation"], res["verdict"]
-        where = f"{r['origin']} ({r['mesh_frequency_hz']:g} Hz)"
-        if jsonable(r["verdict"]) != verdict:   # the same inputs must give the same verdict
-            notes.append(f"example at {where}: its verdict again differs from the sweep's "
-                         f"({verdict['regime']} instead of {r['verdict']['regime']})")
-        if sim is None:
-            notes.append(f"example at {where}: the verdict failed ({res['status']})")
-            continue
-        rel = f"examples/{len(examples) + 1:02d}_{_label(r['key'])}_{r['mesh_frequency_hz']:.6g}Hz.npz"
-        # a failed record is kept with its status (the report says it failed)
-        save_result(sim, out / rel, case=case, command_line=cmd, allow_failed=True)
-        entry = {"file": rel, "verdict": verdict, "seconds": res["seconds"],
-                 "computed_again": res["computed_again"],
-                 "selected_from": {"point": r["origin"], "verdict": list(r["key"])}}
-        files["examples"].append(entry)
-        examples.append({**entry, "simulation": sim})
-    if on_examples is not None:
-        on_examples(files["examples"])
-    if "continuation" in jobs:
-        branch = take("continuation")
-    bar.close()
-    return examples, branch
 
 
 def _jsonable(value):

@@ -115,7 +115,7 @@ def test_two_workers_give_the_one_process_run(run, tmp_path):
 def test_the_continuation_plan_of_unfinished_branches():
     """The continuation started early is the run's only when its plan (peak, start, range) is
     the finished sweep's; a plan needs the up branch's start point."""
-    from gearbif.pipeline import _continuation_plan, _same_plan
+    from gearbif.pipeline_continuation import continuation_plan, same_plan
     from gearbif.sweeps.result import SweepBranch
 
     opts = RunOptions(continuation_steps=3)
@@ -135,18 +135,18 @@ def test_the_continuation_plan_of_unfinished_branches():
 
     up = branch("up", grid, [1.0, 3.0, 2.0, 1.0])
     down = branch("down", grid[::-1], [1.0, 2.0, 5.0, 1.0])      # its peak at 1500 Hz
-    full = _continuation_plan([up, down], grid, model, case, "toml", opts, 1000.0, 2500.0)
+    full = continuation_plan([up, down], grid, model, case, "toml", opts, 1000.0, 2500.0)
     assert full[0] == 1500.0 and full[1][1] == 2000.0 and full[1][2] == 1125.0
-    assert _same_plan(full, full)
-    early = _continuation_plan([up, branch("down", grid[:1:-1], [1.0, 2.0])], grid, model,
+    assert same_plan(full, full)
+    early = continuation_plan([up, branch("down", grid[:1:-1], [1.0, 2.0])], grid, model,
                                case, "toml", opts, 1000.0, 2500.0, complete=False)
-    assert early[0] == 1500.0 and _same_plan(early, full)          # the up branch's peak
-    before_peak = _continuation_plan([up, branch("down", grid[:0:-1], [1.0, 2.0, 5.0])], grid,
+    assert early[0] == 1500.0 and same_plan(early, full)          # the up branch's peak
+    before_peak = continuation_plan([up, branch("down", grid[:0:-1], [1.0, 2.0, 5.0])], grid,
                                      model, case, "toml", opts, 1000.0, 2500.0, complete=False)
     assert before_peak[0] == 1500.0                                # (5.0 at 1500 Hz: same)
     short_up = branch("up", grid[:2], [1.0, 3.0])                  # no start point at 2000 Hz
-    assert _continuation_plan([short_up, down], grid, model, case, "toml", opts, 1000.0,
+    assert continuation_plan([short_up, down], grid, model, case, "toml", opts, 1000.0,
                               2500.0, complete=False) is None
-    other = _continuation_plan([up, branch("down", grid[::-1], [9.0, 1.0, 1.0, 1.0])], grid,
+    other = continuation_plan([up, branch("down", grid[::-1], [9.0, 1.0, 1.0, 1.0])], grid,
                                model, case, "toml", opts, 1000.0, 2500.0)
-    assert other[0] == 2500.0 and not _same_plan(other, full)
+    assert other[0] == 2500.0 and not same_plan(other, full)

@@ -169,7 +169,7 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
     import concurrent.futures as cf
     import multiprocessing
 
-    import gearbif.plotting.report as report
+    import gearbif.plotting.report_parts as report_parts
     import gearbif.plotting.report_contact as report_contact
     import gearbif.plotting.report_examples as report_examples
     import gearbif.plotting.report_maps as report_maps
@@ -182,7 +182,7 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
 
     res, out = run        # its report was drawn in one process (workers=1)
     assert (out / "map").is_dir() and json.loads((out / "run.json").read_text())["files"]["sweep"]
-    monkeypatch.setattr(report, "DRAW_UNSTARTED_HERE", draw_unstarted_here)
+    monkeypatch.setattr(report_parts, "DRAW_UNSTARTED_HERE", draw_unstarted_here)
     if not draw_unstarted_here:
         monkeypatch.setattr(report_examples, "example_figures", not_here)
         monkeypatch.setattr(report_contact, "contact_section", not_here)
@@ -206,20 +206,20 @@ def test_examples_drawn_in_a_worker_process_give_the_same_report(run, tmp_path, 
 
 def test_examples_drawn_ahead_by_the_run_are_taken_by_the_report(run, tmp_path, monkeypatch):
     """gearbif run starts the examples' figures while its continuation runs
-    (pipeline._draw_examples_ahead, from the saved example files): build_report(drawn=...)
+    (pipeline_examples.draw_examples_ahead, from the saved example files): build_report(drawn=...)
     takes them instead of drawing them (here they may not be drawn in this process) and
     gives the run's report; a figure drawn for another source or label is not taken."""
     import concurrent.futures as cf
     import multiprocessing
 
     import gearbif.plotting.report_examples as report_examples
-    from gearbif.pipeline import _draw_examples_ahead
+    from gearbif.pipeline_examples import draw_examples_ahead
     from gearbif.plotting.report import build_report
 
     res, out = run
     doc = json.loads((out / "run.json").read_text())
     with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
-        drawn = _draw_examples_ahead(doc["files"]["examples"], doc["case_toml"], out, ex)
+        drawn = draw_examples_ahead(doc["files"]["examples"], doc["case_toml"], out, ex)
         assert drawn and all(src.startswith("examples/") for src, _ in drawn)
         for job in drawn.values():
             job.result()

@@ -52,6 +52,8 @@ from .._version import __version__
 from ..model.case import Case, CaseError
 from . import report_sections as rs
 from .report_files import figure_stem, write_figures
+from .report_parts import (contact_part, draw_examples_ahead, example_part,  # noqa: F401
+                           job_result, maps_part, modes_part, sweeps_part)
 
 REPORT_FORMAT = "gearbif.report"
 RUN_FORMAT = "gearbif.run"
@@ -340,7 +342,7 @@ def _case_sections(case, acc: _Inputs, doc: dict, modes_job=None) -> list:
                                   "full model's modes)."))
     modes.blocks.append(rs.modes_table(model.modal))
     try:
-        drawn = _job_result(modes_job)
+        drawn = job_result(modes_job)
         modes.blocks.append(drawn if drawn is not None else rs.modes_figure(model.modal, case))
     except Exception as exc:  # noqa: BLE001
         modes.blocks.append(rs.Para(f"Mode shapes left out ({type(exc).__name__}: {exc}).", note=True))
@@ -474,94 +476,6 @@ def _render_md(title: str, meta: str, sections: list, asset_dir: Path) -> tuple[
 
 
 # --------------------------------------------------------------------------- the report
-def _part_model(case):
-    """The model of a part built in another process (as _case_sections: None if it cannot assemble)."""
-    from ..model.gear_model import build_model
-
-    try:
-        return None if case is None else build_model(case)
-    except Exception:  # noqa: BLE001
-        return None
-
-
-def _example_part(sim, label, case):
-    """The figures of one shown example drawn in another process (:func:`example_figures`)."""
-    from .report_examples import example_figures
-
-    return example_figures(sim, label, _part_model(case))
-
-
-def _contact_part(sweeps, branches, case):
-    """The contact section built in another process: (section, its entries of the JSON)."""
-    from .report_contact import contact_section
-
-    doc: dict = {}
-    return contact_section(sweeps, branches, _part_model(case), doc), doc
-
-
-def _modes_part(case):
-    """The mode-shape figure drawn in another process (as :func:`_case_sections` draws it)."""
-    from ..model.gear_model import build_model
-
-    return rs.modes_figure(build_model(case).modal, case)
-
-
-def _sweeps_part(sweeps, case):
-    """The sweep section drawn in another process: (section, its JSON entries, its special points)."""
-    from .report_sweeps import sweeps_section
-
-    doc, special = {}, []
-    return sweeps_section(sweeps, _part_model(case), doc, special), doc, special
-
-
-def _maps_part(maps, curves):
-    """The map section drawn in another process: (section, its JSON entries)."""
-    from .report_maps import maps_section
-
-    doc: dict = {}
-    return maps_section(maps, doc, curves), doc
-
-
-#: A part no worker has started when this process needs it is drawn here (:func:`_job_result`).
-DRAW_UNSTARTED_HERE = True
-
-
-def _job_result(job):
-    """The result of an executor job; None without one, or when it failed (then drawn here).
-
-    A job no worker has started yet is cancelled and None returned, so that this
-    process draws it itself instead of waiting while the workers are busy
-    (:data:`DRAW_UNSTARTED_HERE`).
-    """
-    if job is None or (DRAW_UNSTARTED_HERE and job.cancel()):
-        return None
-    try:
-        return job.result()
-    except Exception:  # noqa: BLE001 - the executor failed: drawn here instead
-        return None
-
-
-def draw_examples_ahead(examples, case, executor) -> dict:
-    """Start drawing the figures of the shown ones of ``examples`` on ``executor`` now.
-
-    ``examples`` are :class:`RegimeExample` s as :func:`build_report` reads them
-    (e.g. from the example files of a run, before the run's other results
-    exist); ``case`` builds the model of the bearing forces. Returns
-    ``{(source, label): future}`` for ``build_report(..., drawn=...)``, which
-    takes a figure from there when the example it reads has that source and
-    label, and draws it itself otherwise. ``gearbif run`` starts them while its
-    continuation is still being computed.
-    """
-    from .report_examples import shown_examples
-
-    jobs = {}
-    for i, label in shown_examples(list(examples)):   # the report's choice and order
-        ex = examples[i]
-        if ex.simulation.success:
-            jobs[(ex.source, label)] = executor.submit(_example_part, ex.simulation, label, case)
-    return jobs
-
-
 def build_report(results, out_path, fmt: str = "html", title: str | None = None,
                  figure_dir=None, executor=None, drawn=None) -> ReportResult:
     """Write one analysis report of ``results`` to ``out_path`` (+ JSON beside it).
@@ -630,20 +544,20 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
                 continue
             job = (drawn or {}).get((ex.source, label))     # drawn ahead (draw_examples_ahead)
             if job is None and executor is not None:
-                job = executor.submit(_example_part, ex.simulation, label, case)
+                job = executor.submit(example_part, ex.simulation, label, case)
             if job is not None:
                 example_jobs[i] = job
     modes_job = sweeps_job = maps_job = None
     if executor is not None:     # then the other sections with figures, largest first
         # (this process asks for the last ones first: any not started by then it draws itself)
         if acc.sweeps or acc.branches:
-            contact_job = executor.submit(_contact_part, acc.sweeps, acc.branches, case)
+            contact_job = executor.submit(contact_part, acc.sweeps, acc.branches, case)
         if acc.sweeps:
-            sweeps_job = executor.submit(_sweeps_part, acc.sweeps, case)
+            sweeps_job = executor.submit(sweeps_part, acc.sweeps, case)
         if acc.maps:
-            maps_job = executor.submit(_maps_part, acc.maps, acc.curves)
+            maps_job = executor.submit(maps_part, acc.maps, acc.curves)
         if case is not None:
-            modes_job = executor.submit(_modes_part, case)
+            modes_job = executor.submit(modes_part, case)
     details, model = _case_sections(case, acc, doc, modes_job)
     from .report_contact import contact_section
     from .report_examples import examples_section
@@ -651,7 +565,7 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
     from .report_summary import summary_section
     from .report_sweeps import sweeps_section
 
-    part = _job_result(maps_job)
+    part = job_result(maps_job)
     if part is None:
         maps = maps_section(acc.maps, doc, acc.curves)
     else:
@@ -659,7 +573,7 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         doc.update(maps_doc)
     branches_special: list = []        # (the sweeps' special points come first)
     branches = rs.branches_section(acc.branches, acc.sweeps, doc, branches_special)
-    part = _job_result(sweeps_job)
+    part = job_result(sweeps_job)
     if part is None:
         sweeps = sweeps_section(acc.sweeps, model, doc, special)
     else:
@@ -667,13 +581,13 @@ def build_report(results, out_path, fmt: str = "html", title: str | None = None,
         doc.update(sweeps_doc)
         special += sweeps_special
     special += branches_special
-    contact = _job_result(contact_job)
+    contact = job_result(contact_job)
     if contact is None:
         contact = contact_section(acc.sweeps, acc.branches, model, doc)
     else:
         contact, part = contact
         doc.update(part)
-    figures = {i: r for i, job in example_jobs.items() if (r := _job_result(job)) is not None}
+    figures = {i: r for i, job in example_jobs.items() if (r := job_result(job)) is not None}
     examples = examples_section(acc.examples, model, doc, figures)
     results = [s for s in (sweeps, contact, maps, branches, rs.special_section(special), examples)
                if s is not None]
