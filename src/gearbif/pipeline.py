@@ -356,9 +356,12 @@ def run_analysis(case, out_dir, quick: bool = False, workers: int | None = None,
             return
         from .sweeps.result import SweepBranch
 
-        branches = [SweepBranch.from_records(d, records[0][d]) for d in spec.directions]
-        plan = continuation_plan(branches, spec.values, model, case, case_toml, opts, lo, hi,
-                                  complete=False)
+        try:
+            branches = [SweepBranch.from_records(d, records[0][d]) for d in spec.directions]
+            plan = continuation_plan(branches, spec.values, model, case, case_toml, opts, lo,
+                                     hi, complete=False)
+        except Exception:  # noqa: BLE001 - an early start only: the sweep's end starts it then
+            return
         if plan is not None:
             early["continuation"] = (plan, pool.executor.submit(continuation_task, *plan[1]))
 

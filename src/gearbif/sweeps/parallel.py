@@ -31,7 +31,6 @@ import the main module).
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import queue as queue_mod
 import time
