@@ -18,21 +18,25 @@ from gearbif.kernels import gear_tangent as gt
 from gearbif.kernels.codes import step_control
 from gearbif.kernels.events import apply_saltation
 
-F_HZ = 2100.0      # contact loss on the attractor of the translational paper case
+# (case, mesh frequency [Hz] with contact loss on the attractor, damping)
+CASES = [("masoumi2015-translational", 2100.0, "modal"),
+         ("masoumi2015-translational", 2100.0, "mesh dampers in contact"),
+         ("masoumi2015-rotational", 1800.0, "modal")]
 
 
-@pytest.fixture(scope="module", params=["modal", "mesh dampers in contact"])
+@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{c[2]}")
 def trans(request):
-    """The translational paper case at 2100 Hz and a state on its attractor (contact loss);
-    also with Rayleigh damping whose mesh dampers act in contact only (the field jumps at
-    every contact change: saltation matrices)."""
-    case = load_case("masoumi2015-translational")
-    if request.param != "modal":
+    """Both paper cases at a mesh frequency with contact loss on the attractor, and a state
+    there; the translational one also with Rayleigh damping whose mesh dampers act in
+    contact only (the field jumps at every contact change: saltation matrices)."""
+    name, f_hz, damping = request.param
+    case = load_case(name)
+    if damping != "modal":
         case = case.with_(damping=Damping(kind="rayleigh", rayleigh_alpha=15.0,
                                           rayleigh_beta=2e-7, mesh_damping="contact"))
     model = build_model(case)
     T = model.case.sun_torque
-    args = model.args(F_HZ, T)
+    args = model.args(f_hz, T)
     fr = gear_flow(model, args, model.equilibrium_state(T), 0.0, 150.0, rtol=1e-8,
                    atol=default_atol(model, 1e-8, 1.0))
     assert fr.ok
@@ -48,7 +52,7 @@ def _rng_state(model, seed):
 def test_the_field_of_state_and_tangent_is_f_and_jv(trans, modes):
     model, args, _ = trans
     y, v = _rng_state(model, 3)
-    mode = np.array(modes, dtype=np.int64)
+    mode = np.resize(np.array(modes, dtype=np.int64), model.n_mesh)
     out = np.empty(4 * model.n)
     gt.rhs_tangent_full(0.37, np.concatenate([y, v]), mode, args, out)
     f = np.empty_like(y)
@@ -77,8 +81,9 @@ def test_a_contact_change_applies_the_matrix_paths_saltation(trans):
     model, args, _ = trans
     y, v = _rng_state(model, 5)
     for i, direction in ((2, -1), (3, 1)):          # mesh 1: loses drive contact / back side
-        mode = np.ones(model.n_mesh, dtype=np.int64) if i == 2 else \
-            np.array([1, -1, 1, 1, 1, 1], dtype=np.int64)
+        mode = np.ones(model.n_mesh, dtype=np.int64)
+        if i == 3:
+            mode[1] = -1                              # back-side contact on mesh 1
         z, mode_t = np.concatenate([y, v]), mode.copy()
         gt.on_event_tangent_full(i, direction, 0.2, z, mode_t, args)
         V, mode_m = v.reshape(-1, 1).copy(), mode.copy()
