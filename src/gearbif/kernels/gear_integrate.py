@@ -376,9 +376,7 @@ def _benettin_tangent_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_
     t = float(t0)
     if transient > 0.0:         # the transient is a plain flow
         values = _probe_values(y, mode, ctrl, ev_direction, counters)
-        system, pair = _prepare(args, 0, ctrl.method, values)
-        t_end, y, status, _ = integrate(*system, args, t, t + transient, y, mode, *values[4:],
-                                        pair)
+        t_end, y, status, _ = integrate_gear(args, t, t + transient, y, mode, *values[4:])
         if status < 0:
             y_end[:] = y
             return t_end, status, -1
