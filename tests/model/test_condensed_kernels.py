@@ -281,3 +281,32 @@ def test_one_column_jacobian_product_matches_the_dense_jacobian(name, kind):
         np.testing.assert_allclose(kernel_jac(args, tau, y, mode) @ V, JV, rtol=0,
                                    atol=1e-13 * float(np.max(scale)))
     assert modes_seen == {-1, 0, 1}
+
+
+
+@pytest.mark.parametrize("name", ["ring-rotation", "three-supports"])
+def test_the_condensation_scratch_lies_after_the_full_kernels_region(name):
+    """The field of the full coordinates (called by the condensed kernels on the expanded
+    state, which lies in the condensation's scratch) keeps its mesh forces and
+    stiffnesses in ``work`` before that scratch, and the scratch ends within the buffer."""
+    from gearbif.kernels.arrays import condensation_scratch_size, full_scratch_size
+    from gearbif.kernels.gear_condense import base_offset
+
+    model = model_of(name)
+    G, _, work = model.args(*RUN[:2])
+    nh = max(G.kc.shape[1], G.ec.shape[1])
+    n_mesh = G.kbar.shape[0]
+    base = base_offset(G, nh)
+    assert base == full_scratch_size(nh, model.n, n_mesh)
+    assert base >= 2 * nh + 2 * n_mesh and base >= 2 * nh + 2 * model.n + 1
+    scratch = condensation_scratch_size(model.lin.n, model.n, len(model.condensed_indices))
+    assert scratch > 0 and work.size >= base + scratch
+
+
+def test_the_full_kernels_region_holds_the_larger_of_its_two_uses():
+    """A Jacobian product's row on 2 ns + 1 columns, or two floats per mesh: more meshes
+    than slow coordinates must not let the field's mesh values run into what follows."""
+    from gearbif.kernels.arrays import full_scratch_size
+
+    assert full_scratch_size(5, 18, 6) == 10 + 37
+    assert full_scratch_size(5, 2, 6) == 10 + 12

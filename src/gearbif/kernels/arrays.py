@@ -39,6 +39,16 @@ GearArrays = namedtuple(
 )
 
 
+def full_scratch_size(nh: int, ns: int, n_mesh: int) -> int:
+    """Floats of scratch of the full kernels (:mod:`gearbif.kernels.gear_full`).
+
+    The harmonics (2 nh), then one region that one kernel uses at a time: a
+    Jacobian product's scratch row on up to 2 ns + 1 columns, or the vector
+    field's mesh forces and mesh stiffnesses (one float each per mesh).
+    """
+    return 2 * nh + max(2 * ns + 1, 2 * n_mesh)
+
+
 def condensation_scratch_size(n: int, ns: int, nf: int) -> int:
     """Floats of scratch the condensed kernels need after the full kernels' region.
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from .caching import cached_kernel
 from .codes import C_NFEV
-from .stages import combo, explicit_step, scaled_error_sumsq
+from .stages import combo, explicit_step, scaled_error_sumsq_pair
 
 
 
@@ -69,6 +69,9 @@ _E5 = np.ascontiguousarray(_dc.E5, dtype=np.float64)        # (13,)
 _D = np.ascontiguousarray(_dc.D, dtype=np.float64)          # (4, 16)
 assert _A.shape == (16, 16) and _D.shape == (4, 16) and _E5.shape == (13,)
 assert _B.shape == (FSAL,)          # explicit_step combines len(B) = FSAL stages
+_ERR_STAGES = np.flatnonzero((_E5 != 0.0) | (_E3 != 0.0)).astype(np.int64)   # 8 of 13
+_E5_NZ = np.ascontiguousarray(_E5[_ERR_STAGES])
+_E3_NZ = np.ascontiguousarray(_E3[_ERR_STAGES])
 
 
 @cached_kernel
@@ -82,8 +85,8 @@ def step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, 
 @cached_kernel
 def error_norm(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     """The combined 5th/3rd-order error norm of the state (and of V with ``with_var_error``)."""
-    s5, count = scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, _E5, rtol, atol)
-    s3, _ = scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, _E3, rtol, atol)
+    s5, s3, count = scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, _ERR_STAGES,
+                                            _E5_NZ, _E3_NZ, rtol, atol)
     if s5 == 0.0 and s3 == 0.0:
         return 0.0
     return abs(h) * s5 / np.sqrt((s5 + 0.01 * s3) * count)

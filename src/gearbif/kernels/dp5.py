@@ -21,7 +21,7 @@ with :mod:`gearbif.kernels.dop853` and :mod:`gearbif.kernels.pairs`: the leading
 import numpy as np
 
 from .caching import cached_kernel
-from .stages import explicit_step, scaled_error_sumsq
+from .stages import explicit_step, scaled_error_sumsq_pair
 
 N_STAGES = 7          # stage 6 (0-based) is f(t + h, y_new): FSAL
 FSAL = 6              # the step is kernels.stages.explicit_step with A, B, C below
@@ -40,6 +40,8 @@ _B = _A[6, :6].copy()
 assert _B.shape == (FSAL,)          # explicit_step combines len(B) = FSAL stages
 _E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
                22.0 / 525.0, -1.0 / 40.0])
+_ERR_STAGES = np.flatnonzero(_E != 0.0).astype(np.int64)
+_E_NZ = np.ascontiguousarray(_E[_ERR_STAGES])
 _D = np.array([-12715105075.0 / 11282082432.0, 0.0, 87487479700.0 / 32700410799.0,
                -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0,
                -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0])
@@ -56,7 +58,8 @@ def step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, 
 @cached_kernel
 def error_norm(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     """RMS of the scaled local error of the state (and of V with ``with_var_error``)."""
-    acc, count = scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, _E, rtol, atol)
+    acc, _, count = scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, _ERR_STAGES,
+                                            _E_NZ, _E_NZ, rtol, atol)
     return abs(h) * np.sqrt(acc / count)
 
 

@@ -14,14 +14,39 @@ from .gear_terms import _deflection, _harmonics, _series, _series_dt, dead_zone
 
 @cached_kernel(inline="always")
 def _rhs_full(t, y, mode, G, par, work, out):
-    """Vector field on all model coordinates (y has 2n entries)."""
+    """Vector field on all model coordinates (y has 2n entries).
+
+    The mesh forces are computed first, into ``work[2 H':2 H' + M]`` (H' = max(H, He),
+    M meshes), and added to the accelerations after the dense products, so that
+    no store into ``out`` comes between the reads of one mesh and the next: the
+    same arithmetic as adding each mesh's force at once, 6 % less time per step
+    on the translational paper case. The mesh stiffnesses k_m(tau) are left in
+    ``work[2 H' + M:2 H' + 2 M]`` for a Jacobian product at the same time
+    (:func:`_jvp_one_vector` with ``stiffness_ready``).
+    """
     has_te = G.ec.shape[1] > 0
     nh = max(G.kc.shape[1], G.ec.shape[1])
     _harmonics(t, work, nh)
     f = par[0]
     n = G.minv.shape[0]
+    n_mesh = G.kbar.shape[0]
     inv_f2 = 1.0 / (f * f)
     dT = par[1] - G.t_ref[0]
+    mesh_force = work[2 * nh:2 * nh + n_mesh]
+    stiffness = work[2 * nh + n_mesh:2 * nh + 2 * n_mesh]
+    for m in range(n_mesh):
+        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
+        stiffness[m] = k
+        d = _deflection(G.dref, G.w, G.idx, m, y)
+        if has_te:
+            d -= _series(G.ebar[m], G.ec, G.es, m, work, nh)
+        fm = k * dead_zone(d, G.b[m], mode[m])
+        if G.cswitch[m] != 0.0 and (mode[m] != 0 or G.b[m] == 0.0):
+            v = 0.0
+            for j in range(6):
+                v += G.w[m, j] * y[n + G.idx[m, j]]
+            fm += G.cswitch[m] * f * v
+        mesh_force[m] = fm
     kb, c = G.kb, G.c
     for i in range(n):
         # K_b and C as dense rows in one loop: it vectorises, where the compressed rows
@@ -32,22 +57,15 @@ def _rhs_full(t, y, mode, G, par, work, out):
             sk += kb[i, j] * y[j]
             sc += c[i, j] * y[n + j]
         out[n + i] = G.f0[i] + dT * G.ft[i] - sk - f * sc   # forces, scaled below
-    for m in range(G.kbar.shape[0]):
-        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
-        d = _deflection(G.dref, G.w, G.idx, m, y)
-        if has_te:
-            d -= _series(G.ebar[m], G.ec, G.es, m, work, nh)
-        fm = k * dead_zone(d, G.b[m], mode[m])
-        if G.cswitch[m] != 0.0 and (mode[m] != 0 or G.b[m] == 0.0):
-            v = 0.0
-            for j in range(6):
-                v += G.w[m, j] * y[n + G.idx[m, j]]
-            fm += G.cswitch[m] * f * v
+    w, idx = G.w, G.idx
+    for m in range(n_mesh):
+        fm = mesh_force[m]
         for j in range(6):
-            out[n + G.idx[m, j]] -= fm * G.w[m, j]
+            out[n + idx[m, j]] -= fm * w[m, j]
+    minv = G.minv
     for i in range(n):
         out[i] = y[n + i]
-        out[n + i] *= G.minv[i] * inv_f2
+        out[n + i] *= minv[i] * inv_f2
 
 
 @cached_kernel(inline="always")
@@ -125,32 +143,32 @@ def _jvp_full(t, mode, G, par, work, V, out):
 
 
 @cached_kernel(inline="always")
-def _jvp_one_vector(t, mode, G, par, work, v, out):
+def _jvp_one_vector(t, mode, G, par, work, v, out, stiffness_ready=False):
     """out = J v for one tangent vector v (2n,): :func:`_jvp_full` on scalars.
 
     The same sums in the order of :func:`_rhs_full`: the many-column path's BLAS
     call and row updates cost more than the whole product here (0.44 against
     0.9 us on the translational paper case). :func:`_jvp_one_column` takes it
     for a one-column V; :mod:`gearbif.kernels.gear_tangent` for a tangent
-    vector carried in the state.
+    vector carried in the state, right after :func:`_rhs_full` at the same time
+    (``stiffness_ready``: the harmonics and the mesh stiffnesses are read from
+    ``work`` as the field left them, the same values). As there, each mesh's
+    coefficient ``k_m w_m^T v_a + c_m f_m w_m^T v_b`` is computed before any
+    store into ``out``.
     """
     nh = max(G.kc.shape[1], G.ec.shape[1])
-    _harmonics(t, work, nh)
+    if not stiffness_ready:
+        _harmonics(t, work, nh)
     f = par[0]
     n = G.minv.shape[0]
+    n_mesh = G.kbar.shape[0]
     inv_f2 = 1.0 / (f * f)
-    kb, c = G.kb, G.c
-    for i in range(n):
-        sk = 0.0
-        sc = 0.0
-        for j in range(n):      # dense rows, as in _rhs_full
-            sk += kb[i, j] * v[j]
-            sc += c[i, j] * v[n + j]
-        out[n + i] = sk + f * sc
-    for m in range(G.kbar.shape[0]):
+    coef = work[2 * nh:2 * nh + n_mesh]
+    stiffness = work[2 * nh + n_mesh:2 * nh + 2 * n_mesh]
+    for m in range(n_mesh):
         if not (mode[m] != 0 or G.b[m] == 0.0):
             continue
-        k = _series(G.kbar[m], G.kc, G.ks, m, work, nh)
+        k = stiffness[m] if stiffness_ready else _series(G.kbar[m], G.kc, G.ks, m, work, nh)
         r = 0.0
         for j in range(6):
             r += G.w[m, j] * v[G.idx[m, j]]
@@ -161,11 +179,26 @@ def _jvp_one_vector(t, mode, G, par, work, v, out):
             for j in range(6):
                 vb += G.w[m, j] * v[n + G.idx[m, j]]
             r += cf * vb
+        coef[m] = r
+    kb, c = G.kb, G.c
+    for i in range(n):
+        sk = 0.0
+        sc = 0.0
+        for j in range(n):      # dense rows, as in _rhs_full
+            sk += kb[i, j] * v[j]
+            sc += c[i, j] * v[n + j]
+        out[n + i] = sk + f * sc
+    w, idx = G.w, G.idx
+    for m in range(n_mesh):
+        if not (mode[m] != 0 or G.b[m] == 0.0):
+            continue
+        r = coef[m]
         for j in range(6):
-            out[n + G.idx[m, j]] += r * G.w[m, j]
+            out[n + idx[m, j]] += r * w[m, j]
+    minv = G.minv
     for i in range(n):
         out[i] = v[n + i]
-        out[n + i] *= -G.minv[i] * inv_f2
+        out[n + i] *= -minv[i] * inv_f2
 
 
 @cached_kernel(inline="always")

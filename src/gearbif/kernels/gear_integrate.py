@@ -22,7 +22,7 @@ Jacobian product; runs with one tangent vector get the one-column product
 The largest Lyapunov exponent of a full model (one tangent vector, the
 verdicts' evidence) carries its vector in the state instead
 (:func:`tangent_callables`, :mod:`gearbif.kernels.gear_tangent`): the same
-integrator, the same trajectory bit for bit, 0.70-0.74 times the time.
+integrator, the same trajectory bit for bit, 0.60-0.68 times the time.
 """
 
 import numpy as np
@@ -353,7 +353,7 @@ def benettin_qr_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_discar
     model without ``ctrl.var_error`` (the verdicts' λ₁) is carried in the
     state instead (:func:`gearbif.kernels.lyapunov.benettin_tangent`,
     :mod:`gearbif.kernels.gear_tangent`): the same trajectory, bit for bit,
-    with the exponents equal to rounding, at 0.70-0.74 times the cost
+    with the exponents equal to rounding, at 0.60-0.68 times the cost
     (``benchmarks/bench_tangent.py``).
     """
     if _tangent_in_state(args, Q, ctrl):

@@ -16,9 +16,10 @@ the matrix path, and v differs from it by rounding only. The gear's event
 functions and their gradients read y alone and serve as they are; at a
 contact change, :func:`on_event_tangent_full` applies the saltation matrix to
 v as the matrix path does (:func:`gearbif.kernels.events.apply_saltation`).
-A pointer call, a stage array and a pass of stage sums less per stage make
-lambda_1 0.70-0.74 times as costly on the translational paper case
-(``benchmarks/bench_tangent.py``).
+A pointer call, a stage array and a pass of stage sums less per stage, and
+J v reading the harmonics and mesh stiffnesses that f has just left in
+``work``, make lambda_1 0.60-0.68 times as costly on the translational paper
+case (``benchmarks/bench_tangent.py``).
 
 The kernels exist for the full model (no condensed coordinates); a condensed
 model takes the matrix path.
@@ -39,7 +40,7 @@ def rhs_tangent_full(t, z, mode, args, out):
     G, par, work = args
     n2 = z.shape[0] // 2
     gf._rhs_full(t, z[:n2], mode, G, par, work, out[:n2])
-    gf._jvp_one_vector(t, mode, G, par, work, z[n2:], out[n2:])
+    gf._jvp_one_vector(t, mode, G, par, work, z[n2:], out[n2:], True)   # k_m(tau) as f left it
 
 
 @cached_kernel

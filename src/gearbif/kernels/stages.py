@@ -128,30 +128,46 @@ def explicit_step(rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew,
 
 
 @njit(cache=True)
-def scaled_error_sumsq(y, ynew, K, V, Vnew, KV, with_var_error, E, rtol, atol):
-    """(sum of squares, count) of the error vector sum_s E[s] K[s] scaled entrywise.
+def scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, stages, E, E2, rtol, atol):
+    """(sums of squares for E and for E2, count) of two error vectors sum_s E[s] K[s], scaled entrywise.
 
-    State entries are scaled by atol_i + rtol max(|y_i|, |y_new,i|), entries of the
-    variational matrix (with ``with_var_error``) by rtol (1 + max(|V|, |V_new|)), as
-    CVODES' errconS. The factor h is left to the caller. Only the first
-    ``len(atol)`` state entries count (:func:`gearbif.kernels.rk.integrate`).
+    ``E[j]`` and ``E2[j]`` are the weights of stage ``stages[j]`` (the stages where
+    either is nonzero: for finite stages, skipping a zero weight leaves the sum
+    the same bit for bit). State entries are scaled by atol_i + rtol max(|y_i|,
+    |y_new,i|), entries of the variational matrix (with ``with_var_error``) by
+    rtol (1 + max(|V|, |V_new|)), as CVODES' errconS. The factor h is left to
+    the caller. Only the first ``len(atol)`` state entries count
+    (:func:`gearbif.kernels.rk.integrate`). Both vectors in one pass: one read
+    of the stages and one scale per entry (DOP853's 5th- and 3rd-order
+    estimates; DP5 passes its one vector twice).
     """
     n = atol.shape[0]
-    ns = E.shape[0]
+    ns = stages.shape[0]
     acc = 0.0
+    acc2 = 0.0
     for i in range(n):
         e = 0.0
-        for s in range(ns):
-            e += E[s] * K[s, i]
-        acc += (e / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))) ** 2
+        e2 = 0.0
+        for j in range(ns):
+            k = K[stages[j], i]
+            e += E[j] * k
+            e2 += E2[j] * k
+        sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
+        acc += (e / sc) ** 2
+        acc2 += (e2 / sc) ** 2
     count = n
     if with_var_error:
         m = V.shape[1]
         for i in range(V.shape[0]):
             for q in range(m):
                 e = 0.0
-                for s in range(ns):
-                    e += E[s] * KV[s, i, q]
-                acc += (e / (rtol * (1.0 + max(abs(V[i, q]), abs(Vnew[i, q]))))) ** 2
+                e2 = 0.0
+                for j in range(ns):
+                    k = KV[stages[j], i, q]
+                    e += E[j] * k
+                    e2 += E2[j] * k
+                sc = rtol * (1.0 + max(abs(V[i, q]), abs(Vnew[i, q])))
+                acc += (e / sc) ** 2
+                acc2 += (e2 / sc) ** 2
         count += V.shape[0] * m
-    return acc, count
+    return acc, acc2, count

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kernels.arrays import GearArrays, condensation_scratch_size
+from ..kernels.arrays import GearArrays, condensation_scratch_size, full_scratch_size
 from . import limits
 from .assembly import LinearModel, kernel_arrays, linear_model, torque_direction
 from .case import Case, CaseError
@@ -238,10 +238,12 @@ class GearModel:
         par = self.par(mesh_frequency_hz, torque)
         arrays = self.at_torque(par[1]).arrays if self.torque_dependent else self.arrays
         nh = max(arrays.kc.shape[1], arrays.ec.shape[1], 1)
-        # harmonics, then one row of a Jacobian product on up to 2n + 1 columns, then the
-        # scratch of the condensed coordinates (gearbif.kernels.gear_condense)
+        # harmonics, then the full kernels' region (a Jacobian product's row on up to 2n + 1
+        # columns, or the field's mesh forces and stiffnesses), then the scratch of the
+        # condensed coordinates (gearbif.kernels.gear_condense)
         extra = condensation_scratch_size(self.lin.n, self.n, len(self.condensed_indices))
-        return GearArgs(gear_struct(arrays), par, np.zeros(2 * nh + 2 * self.n + 1 + extra))
+        full = full_scratch_size(nh, self.n, arrays.kbar.shape[0])
+        return GearArgs(gear_struct(arrays), par, np.zeros(full + extra))
 
     def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
                         name: str = "initial_state") -> np.ndarray:
