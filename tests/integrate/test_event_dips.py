@@ -199,3 +199,36 @@ def test_gear_run_from_an_absurd_state_ends_as_diverged(rot_model):
     y0 = np.full(2 * rot_model.n, 1e300)
     fr = gear_flow(rot_model, args, y0, 0.0, 5.0, rtol=1e-8, atol=default_atol(rot_model, 1e-8))
     assert fr.status == codes.STATUS_DIVERGED and fr.message.startswith("diverged")
+
+
+def _dip_by_the_definition(g0, g1, r0, r1, h):
+    """The dip screen without its early exit: the cubic Hermite's interior minimum against the variation."""
+    from gearbif.kernels.events import cubic_min
+
+    s = 1.0 if g0 > 0.0 else -1.0
+    a, c, da, dc = s * g0, s * g1, s * r0 * h, s * r1 * h
+    th, v = cubic_min(a, c, da, dc)
+    return th >= 0.0 and v <= abs(da) + abs(dc) + abs(c - a)
+
+
+def test_the_dip_screens_early_exit_never_changes_its_answer():
+    """Far from zero against the step's variation (most steps) the screen answers at once;
+    it must answer as the cubic Hermite's minimum does, also at the exit's edge and for
+    dips that are found (random values across scales, both signs)."""
+    from gearbif.kernels.events import dip_suspected
+
+    rng = np.random.default_rng(7)
+    found = exits = 0
+    for _ in range(20000):
+        scale = 10.0 ** rng.uniform(-9, -3)
+        g0 = rng.choice([-1.0, 1.0]) * scale * rng.uniform(0.01, 1.0)
+        g1 = g0 * rng.uniform(0.05, 2.0)
+        h = 10.0 ** rng.uniform(-4, -1)
+        # slopes from far below to far above what reaches zero within the step
+        r0, r1 = (rng.standard_normal(2) * abs(g0) / h * 10.0 ** rng.uniform(-3, 1.5))
+        got = dip_suspected(g0, g1, r0, r1, h)
+        assert got == _dip_by_the_definition(g0, g1, r0, r1, h), (g0, g1, r0, r1, h)
+        found += got
+        a, c = abs(g0), abs(g1)
+        exits += min(a, c) > 2.0 * (abs(r0 * h) + abs(r1 * h) + abs(c - a))
+    assert found > 1000 and exits > 1000      # both answers and the early exit exercised

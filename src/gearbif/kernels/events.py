@@ -99,10 +99,15 @@ def dip_suspected(g0, g1, r0, r1, h):
     c = s * g1
     da = s * r0 * h
     dc = s * r1 * h
+    variation = abs(da) + abs(dc) + abs(c - a)
+    # H >= min(a, c) - 4/27 (|da| + |dc|) on [0, 1] (the Hermite basis): far from zero
+    # against the variation, the interior minimum cannot reach it (the common case)
+    if min(a, c) > 2.0 * variation:
+        return False
     th, v = cubic_min(a, c, da, dc)
     if th < 0.0:
         return False
-    return v <= abs(da) + abs(dc) + abs(c - a)
+    return v <= variation
 
 
 @internal
