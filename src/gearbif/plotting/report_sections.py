@@ -98,10 +98,35 @@ def fmt_si(x, unit: str, digits: int = 4) -> str:
     return f"{x * f:.{digits}g} {u}"
 
 
+def _lay_out_once(fig: Figure, dpi: int) -> None:
+    """Replace a figure's constrained layout by one tight layout computed now, where it can.
+
+    matplotlib's constrained layout runs during ``savefig`` as a full draw
+    without output plus two passes over every axes' extent before the real
+    draw. One tight layout (one pass over the extents, at the output's dpi) then
+    no layout engine gives the same arrangement for a grid of axes with a
+    suptitle, at about four fifths of the cost. Figures with a figure legend or
+    a colour bar keep the constrained layout (the tight one does not place them).
+    """
+    from matplotlib.layout_engine import ConstrainedLayoutEngine, TightLayoutEngine
+
+    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) or fig.legends \
+            or any(hasattr(ax, "_colorbar") for ax in fig.axes):
+        return
+    fig.set_layout_engine(None)
+    saved = fig.dpi
+    fig.dpi = dpi                       # the extents as the PNG will have them
+    try:
+        TightLayoutEngine().execute(fig)
+    finally:
+        fig.dpi = saved
+
+
 def figure_png(fig: Figure, name: str, caption: str, dpi: int = PNG_DPI) -> Fig:
     """Render a matplotlib figure to a :class:`Fig` (PNG bytes, pixel size, data drawn)."""
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
+    _lay_out_once(fig, dpi)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     data = buf.getvalue()
