@@ -4,8 +4,9 @@
 layout of a plain grid of axes by one tight layout computed before the PNG is
 drawn (the constrained one costs a whole extra draw). What must hold of the
 drawn figure: nothing reaches beyond its edge, the suptitle overlaps no
-axes, no two axes overlap; and figures the tight layout cannot place (a
-figure legend, a colour bar) keep the constrained layout.
+axes, no two axes overlap, a figure legend below the axes has its room; and
+figures the tight layout cannot place (other figure legends, a colour bar)
+keep the constrained layout.
 """
 
 from __future__ import annotations
@@ -61,11 +62,28 @@ def test_a_grid_with_a_suptitle_is_laid_out_once_and_nothing_collides():
             assert not _overlap(boxes[i], boxes[j]), (i, j)
 
 
-def test_a_figure_legend_or_a_colour_bar_keeps_the_constrained_layout():
+def test_a_legend_below_the_axes_gets_its_room():
+    """``fig.legend(loc="outside lower center")`` (mode shapes, regime maps, sweeps): the
+    legend lies inside the figure, below every axes, overlapping none."""
+    fig = _grid()
+    legend = fig.legend(handles=fig.axes[0].get_lines(), labels=["a long legend entry"],
+                        loc="outside lower center", ncol=3)
+    figure_png(fig, "legend below", "caption")
+    assert fig.get_layout_engine() is None
+    renderer = fig.canvas.get_renderer()
+    box = legend.get_window_extent(renderer)
+    assert box.y0 >= fig.bbox.y0 - 1 and box.x0 >= fig.bbox.x0 - 1 and box.x1 <= fig.bbox.x1 + 1
+    for ax in fig.axes:
+        tight = ax.get_tightbbox(renderer)
+        assert not _overlap(box, tight)
+        assert tight.y0 >= box.y1 - 1
+
+
+def test_other_figure_legends_and_colour_bars_keep_the_constrained_layout():
     from matplotlib.layout_engine import ConstrainedLayoutEngine
 
     fig = _grid(suptitle=False)
-    fig.legend(handles=fig.axes[0].get_lines(), loc="outside lower center")
+    fig.legend(handles=fig.axes[0].get_lines(), loc="outside right upper")
     figure_png(fig, "legend", "caption")
     assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
 

@@ -105,19 +105,27 @@ def _lay_out_once(fig: Figure, dpi: int) -> None:
     without output plus two passes over every axes' extent before the real
     draw. One tight layout (one pass over the extents, at the output's dpi) then
     no layout engine gives the same arrangement for a grid of axes with a
-    suptitle, at about four fifths of the cost. Figures with a figure legend or
-    a colour bar keep the constrained layout (the tight one does not place them).
+    suptitle, at about four fifths of the cost. A figure legend below the axes
+    (``loc="outside lower center"``) gets its height reserved at the bottom.
+    Figures with other figure legends or with a colour bar keep the
+    constrained layout (the tight one does not place them).
     """
     from matplotlib.layout_engine import ConstrainedLayoutEngine, TightLayoutEngine
 
-    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) or fig.legends \
+    legends = fig.legends
+    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) or len(legends) > 1 \
+            or any(getattr(lg, "_outside_loc", None) != "lower" for lg in legends) \
             or any(hasattr(ax, "_colorbar") for ax in fig.axes):
         return
     fig.set_layout_engine(None)
     saved = fig.dpi
     fig.dpi = dpi                       # the extents as the PNG will have them
     try:
-        TightLayoutEngine().execute(fig)
+        bottom = 0.0
+        if legends:
+            box = legends[0].get_window_extent(fig.canvas.get_renderer())
+            bottom = min(0.3, box.height / fig.bbox.height + 0.01)
+        TightLayoutEngine(rect=(0.0, bottom, 1.0, 1.0)).execute(fig)
     finally:
         fig.dpi = saved
 
