@@ -28,11 +28,11 @@ def register(subparsers) -> None:
                     "DIR/report.html. Sweep, map, continuation and examples share one pool "
                     "of worker processes. With --quick (the map's chains at the case torque "
                     "are then the sweep's, computed once), once the numba kernels are "
-                    "compiled, the run computes about 33-38 CPU seconds: measured 18-21 s of "
+                    "compiled, the run computes about 33-42 CPU seconds: measured 18-27 s of "
                     "wall time on a 2-core machine, longer on a busy one; the first run of a "
                     "fresh install also compiles and caches the kernels (about 25 s more). "
-                    "Without --quick the grids are finer: about 105-115 CPU seconds, measured "
-                    "55-58 s on a 2-core machine.")
+                    "Without --quick the grids are finer: about 105-135 CPU seconds, measured "
+                    "55-71 s on a 2-core machine.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)
     add_condense_option(parser)
     parser.add_argument("--out", default=None, metavar="DIR",
