@@ -62,10 +62,11 @@ def test_paired_sums_equal_two_passes_with_full_weights(with_var_error, n_ctl):
                                                 dop853._E3_NZ, rtol, atol)
         assert (p5, p3, count) == (s5, s3, c5) and c3 == c5
         assert count == n_ctl + (n * m if with_var_error else 0)
-        e, _, count = scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error,
-                                              dp5._ERR_STAGES, dp5._E_NZ, dp5._E_NZ, rtol, atol)
+        e, e2, count = scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error,
+                                               dp5._ERR_STAGES, dp5._E_NZ, dp5._NO_SECOND,
+                                               rtol, atol)
         assert (e, count) == _definition(y, ynew, K, V, Vnew, KV, with_var_error, dp5._E, rtol,
-                                         atol)
+                                         atol) and e2 == 0.0
 
 
 def test_the_skipped_stages_have_zero_weight_in_both_vectors():

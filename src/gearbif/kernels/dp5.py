@@ -42,6 +42,7 @@ _E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 3
                22.0 / 525.0, -1.0 / 40.0])
 _ERR_STAGES = np.flatnonzero(_E != 0.0).astype(np.int64)
 _E_NZ = np.ascontiguousarray(_E[_ERR_STAGES])
+_NO_SECOND = np.zeros(0)                 # one error vector (scaled_error_sumsq_pair)
 _D = np.array([-12715105075.0 / 11282082432.0, 0.0, 87487479700.0 / 32700410799.0,
                -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0,
                -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0])
@@ -59,7 +60,7 @@ def step(method, rhs, jvp, args, t, y, mode, h, K, V, KV, with_var, ytmp, ynew, 
 def error_norm(method, h, y, ynew, K, V, Vnew, KV, with_var_error, rtol, atol):
     """RMS of the scaled local error of the state (and of V with ``with_var_error``)."""
     acc, _, count = scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, _ERR_STAGES,
-                                            _E_NZ, _E_NZ, rtol, atol)
+                                            _E_NZ, _NO_SECOND, rtol, atol)
     return abs(h) * np.sqrt(acc / count)
 
 

@@ -25,7 +25,8 @@ dz_f/dz_s = -A^{-1} B with B = K_{b,fs} + sum_S k_m w_{m,f} w_{m,s}^T, and
 A dz_f/dtau = -sum_S w_{m,f} (k_m' g_m - k_m e_m').
 
 Scratch: ``work[base:]`` after the region of the full kernels
-(:func:`gearbif.kernels.arrays.full_scratch_size`), sized by :func:`gearbif.kernels.arrays.condensation_scratch_size`.
+(:func:`gearbif.kernels.arrays.full_scratch_size`), sized by
+:func:`gearbif.kernels.arrays.condensation_scratch_size`.
 """
 
 import numpy as np
@@ -38,7 +39,7 @@ from .gear_terms import FAST, _deflection, _harmonics, _series, _series_dt, dead
 
 @cached_kernel(inline="always")
 def base_offset(G, nh):
-    """Start of the condensation scratch in ``work`` (:func:`gearbif.kernels.arrays.full_scratch_size`)."""
+    """Start of the condensation scratch in ``work`` (``arrays.full_scratch_size``)."""
     return 2 * nh + max(2 * G.slow.shape[0] + 1, 2 * G.kbar.shape[0])
 
 

@@ -139,10 +139,12 @@ def scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, stages, E, 
     the caller. Only the first ``len(atol)`` state entries count
     (:func:`gearbif.kernels.rk.integrate`). Both vectors in one pass: one read
     of the stages and one scale per entry (DOP853's 5th- and 3rd-order
-    estimates; DP5 passes its one vector twice).
+    estimates); an empty ``E2`` gives the first sum alone (DP5's one vector),
+    the second then 0.
     """
     n = atol.shape[0]
     ns = stages.shape[0]
+    pair = E2.shape[0] > 0
     acc = 0.0
     acc2 = 0.0
     for i in range(n):
@@ -151,10 +153,12 @@ def scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, stages, E, 
         for j in range(ns):
             k = K[stages[j], i]
             e += E[j] * k
-            e2 += E2[j] * k
+            if pair:
+                e2 += E2[j] * k
         sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
         acc += (e / sc) ** 2
-        acc2 += (e2 / sc) ** 2
+        if pair:
+            acc2 += (e2 / sc) ** 2
     count = n
     if with_var_error:
         m = V.shape[1]
@@ -165,9 +169,11 @@ def scaled_error_sumsq_pair(y, ynew, K, V, Vnew, KV, with_var_error, stages, E, 
                 for j in range(ns):
                     k = KV[stages[j], i, q]
                     e += E[j] * k
-                    e2 += E2[j] * k
+                    if pair:
+                        e2 += E2[j] * k
                 sc = rtol * (1.0 + max(abs(V[i, q]), abs(Vnew[i, q])))
                 acc += (e / sc) ** 2
-                acc2 += (e2 / sc) ** 2
+                if pair:
+                    acc2 += (e2 / sc) ** 2
         count += V.shape[0] * m
     return acc, acc2, count
