@@ -3,9 +3,12 @@
 The model arrives as a :data:`GearArrays` named tuple prepared once by
 :func:`gearbif.model.gear_model.build_model`; ``args = (G, par, work)`` with
 ``par = [mesh frequency f_m (Hz), sun torque T (N m)]`` and ``work`` a scratch
-buffer of at least ``2 * max(H, He)`` floats owned by the caller (so that the
-kernels allocate nothing; one buffer per thread); :func:`gear_jvp` on m columns
-also uses ``work[2 max(H, He):]`` when it holds m more floats.
+buffer owned by the caller (so that the kernels allocate nothing; one buffer per
+thread) of at least :func:`gearbif.kernels.arrays.full_scratch_size` floats: the
+harmonics in ``work[:2 max(H, He)]``, then the field's mesh forces and
+stiffnesses, or a Jacobian product's scratch row (:func:`gear_jvp` on m columns
+uses it when it holds m floats), plus the condensation's scratch for a condensed
+model (:meth:`gearbif.model.gear_model.GearModel.args` sizes it).
 
 Time is in mesh cycles, tau = f_m t, so the mesh period is 1. The state is
 ``y = [z, z']`` with ``z = q - q_ref`` (free coordinates, metres, rotations as
