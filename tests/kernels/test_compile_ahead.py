@@ -95,6 +95,12 @@ def test_switched_off_by_the_environment(monkeypatch, rot_model):
     assert compile_ahead.start(gk.mode_from_state_full, types_).process is None
 
 
+def _helper_env(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    return env
+
+
 def test_the_second_process_writes_the_cache(tmp_path, rot_model):
     """A kernel handed over by its types is compiled into the cache of the second process.
 
@@ -104,11 +110,15 @@ def test_the_second_process_writes_the_cache(tmp_path, rot_model):
     from numba import types
     sig = (types.int64, types.int64, types.float64, types.float64[::1], types.int64[::1],
            typeof(rot_model.args(1800.0, rot_model.case.sun_torque)))
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
-    env["NUMBA_CACHE_DIR"] = str(tmp_path)
-    handle = compile_ahead.AheadCompilation(compile_ahead.spawn(gk.gear_on_event, sig, env))
-    assert handle.process is not None
-    assert handle.finish(timeout=300)
+    env = _helper_env(tmp_path)
+    helper = compile_ahead.CompileHelper.start(env)
+    try:
+        job = helper.submit(gk.gear_on_event, sig)
+        assert job == 0
+        assert helper.wait(job, timeout=300)
+        assert helper.idle()
+    finally:
+        helper.close()
     assert list(tmp_path.rglob("gear.gear_on_event-*.nbi")), list(tmp_path.rglob("*"))
     code = ("import json, numpy as np, gearbif\n"
             "from gearbif.kernels import gear\n"
@@ -123,24 +133,131 @@ def test_the_second_process_writes_the_cache(tmp_path, rot_model):
     assert out.stdout.strip().splitlines()[-1] == "[1, 0]", out.stderr[-2000:]
 
 
+def _copy_types(*dtypes):
+    from numba import types
+    return [(types.Array(getattr(types, d), 1, "C"),) * 2 for d in dtypes]
+
+
+def test_the_helper_answers_each_kernel_in_turn_and_survives_a_failed_one(tmp_path):
+    """Jobs are numbered in the order handed over; a kernel that does not compile is
+    answered False and the next one still compiles."""
+    from numba import types
+    from gearbif.kernels import stages
+
+    helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
+    try:
+        good = _copy_types("int16", "uint16")
+        jobs = [helper.submit(stages.copy_into, good[0]),
+                helper.submit(stages.copy_into, (types.float64, types.unicode_type)),
+                helper.submit(stages.copy_into, good[1])]
+        assert jobs == [0, 1, 2]
+        assert helper.wait(2, timeout=300) is True
+        assert helper.wait(1) is False
+        assert helper.wait(0) is True
+        assert helper.idle() and helper.alive
+        assert helper.wait() is False           # all of them: one failed
+    finally:
+        helper.close()
+    helper.process.wait(timeout=60)
+    assert not helper.alive                     # ends once its input is closed
+    index = list(tmp_path.rglob("stages.copy_into-*.nbi"))
+    assert len(index) == 1
+
+
+def test_a_kernel_a_fresh_interpreter_cannot_find_is_not_handed_over(tmp_path):
+    from numba import njit, types
+
+    @njit
+    def local(x):
+        return x
+
+    assert compile_ahead.job_payload(local, (types.int64,)) is None
+    helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
+    try:
+        assert helper.submit(local, (types.int64,)) is None
+        assert helper.idle()
+    finally:
+        helper.cancel()
+
+
+def test_compile_shared_divides_the_jobs_and_compiles_each_once(tmp_path):
+    """This process takes jobs from the front, the idle helper from the back; together
+    they compile every job exactly once."""
+    from gearbif.kernels import stages
+
+    sigs = _copy_types("int8", "uint8", "int32", "uint32", "float32")
+    fresh = [s for s in sigs if s not in stages.copy_into.overloads]
+    helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
+    try:
+        done = compile_ahead.compile_shared([(stages.copy_into, s) for s in sigs], helper,
+                                            timeout=300)
+    finally:
+        helper.close()
+    assert done.helper_ok
+    assert done.here + done.helper == len(fresh)
+    assert done.helper >= 1                     # idle from the start: it takes the last job
+    here = [s for s in fresh if s in stages.copy_into.overloads]
+    assert len(here) == done.here
+    assert sigs[-1] not in here                 # the last job went to the helper
+    helper.process.wait(timeout=60)
+
+
+def test_compile_shared_without_a_helper_compiles_everything_here():
+    from gearbif.kernels import stages
+
+    sigs = _copy_types("int64", "float64")
+    done = compile_ahead.compile_shared([(stages.copy_into, s) for s in sigs], None)
+    assert done.helper == 0 and done.helper_ok
+    assert all(s in stages.copy_into.overloads for s in sigs)
+
+
 def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
     """Ctrl-C or an error in this process stops the second one instead of leaving it running."""
     from numba import types
     sig = (types.int64, types.int64, types.float64, types.float64[::1], types.int64[::1],
            typeof(rot_model.args(1800.0, rot_model.case.sun_torque)))
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
-    env["NUMBA_CACHE_DIR"] = str(tmp_path)
-    handle = compile_ahead.AheadCompilation(compile_ahead.spawn(gk.gear_on_event, sig, env))
+    helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path))
+    handle = compile_ahead.AheadCompilation(helper, helper.submit(gk.gear_on_event, sig))
     process = handle.process
+    assert process is not None
     handle.cancel()
     assert handle.process is None and process.returncode is not None
+    assert not helper.alive
     assert handle.finish() is False
+
+
+def test_a_cold_start_hands_the_integrator_over_once(monkeypatch, rot_model):
+    """The first run of a model kind hands the integrator over (when not compiled here);
+    later runs look no further than one set lookup."""
+    calls = []
+    monkeypatch.setattr(gi, "_AHEAD_TRIED", set())
+    monkeypatch.setattr(gi.compile_ahead, "start",
+                        lambda d, t, helper=None: calls.append((d, t)) or
+                        compile_ahead.AheadCompilation(None))
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    y0 = rot_model.equilibrium_state()
+    _run_a_flow(rot_model, args)
+    for _ in range(3):
+        gi.integrator_ahead(args, y0.size, rot_model.n_mesh)
+    # compiled in this process by the flow: nothing to hand over, and asked only once
+    assert calls == []
+    assert len(gi._AHEAD_TRIED) == 1
+    monkeypatch.setattr(gi, "_AHEAD_TRIED", set())
+    monkeypatch.setattr(gi.integrate, "overloads", {})
+    assert gi.integrator_ahead(args, y0.size, rot_model.n_mesh) is False   # start gave None
+    assert len(calls) == 1 and calls[0][0] is gi.integrate
+    n = y0.size
+    ctrl = rk.step_control("dop853", 1e-8, 1e-14, n)
+    values = gi._probe_values(y0, np.ones(rot_model.n_mesh, dtype=np.int64), ctrl,
+                              np.zeros(2 * rot_model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    assert calls[0][1] == gi._ready_types(args, values)   # the types the call will ask for
 
 
 def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
     # the default is what the verdicts need; a command run in this process (the CLI
     # tests) may have chosen otherwise since
-    assert gi.DEFAULT_COLD_EXTRAS == {"jacobian_product", "lyapunov"}
+    assert gi.DEFAULT_COLD_EXTRAS == {"jacobian_product", "lyapunov", "mesh_quantities"}
     saved = set(gi._COLD_EXTRAS)
     try:
         gi.compile_while_waiting("jacobian_product")
@@ -153,3 +270,58 @@ def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
             gi.compile_while_waiting("everything")
     finally:
         gi.compile_while_waiting(*saved)
+
+
+@pytest.mark.parametrize("case", ["masoumi2015-rotational", "masoumi2015-translational"])
+def test_every_kernel_of_a_cold_start_can_be_handed_over(case):
+    """A kernel the helper cannot find would always be compiled here: the list scheduling
+    would silently lose its second core."""
+    from gearbif.kernels.codes import METHOD_CODES
+
+    model = build_model(load_case(case))
+    args = model.args(1800.0, model.case.sun_torque)
+    n = 2 * model.n
+    values = gi._probe_values(np.empty(n), np.ones(model.n_mesh, dtype=np.int64),
+                              rk.step_control("dop853", 1e-8, 1e-14, n),
+                              np.zeros(2 * model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    ready = gi._ready_types(args, values)
+    saved = set(gi._COLD_EXTRAS)
+    try:
+        gi.compile_while_waiting(*gi.COLD_EXTRAS)
+        jobs = gi._cold_kernels(args, typeof(args), ready, 0, METHOD_CODES["dop853"], "tangent")
+    finally:
+        gi.compile_while_waiting(*saved)
+    assert len(jobs) == len({(d, t) for d, t in jobs}) >= 12
+    assert all(compile_ahead.job_payload(d, t) is not None for d, t in jobs)
+    weights = [gi.COMPILE_SECONDS.get(d.py_func.__name__, 0.5) for d, _ in jobs]
+    assert weights == sorted(weights, reverse=True)
+    assert all(d.py_func.__name__ in gi.COMPILE_SECONDS for d, _ in jobs)
+
+
+def test_the_sample_kernels_types_are_those_of_the_calls(rot_model):
+    """mesh_quantities and event_values compiled while waiting are the specialisations
+    a simulation's samples and the grazing search then call."""
+    from gearbif.integrate import simulate
+    from gearbif.periodic.grazing import _event_values
+
+    args = rot_model.args(1800.0, rot_model.case.sun_torque)
+    res = simulate(rot_model, 1800.0, transient_periods=0, periods=1, samples_per_period=8)
+    assert res.status == "ok"
+    kind = gk.kernels_for(args)
+    samples, events = gi.sample_kernel_types(typeof(args))
+    assert samples in kind.mesh_quantities.overloads
+    y = np.tile(rot_model.equilibrium_state(), (3, 1))
+    _event_values(rot_model, args, np.zeros(3), y, np.ones((3, rot_model.n_mesh), dtype=int))
+    assert events in kind.event_values.overloads
+
+
+def test_a_cold_cache_is_told_before_the_types_are_known(rot_model):
+    from numba import njit
+
+    from gearbif.kernels.caching import has_current_entry
+
+    _run_a_flow(rot_model, rot_model.args(1800.0, rot_model.case.sun_torque))
+    assert has_current_entry(rk.integrate)          # written by the flow (or earlier)
+    assert not has_current_entry(njit(lambda x: x))  # no on-disk cache at all
+    assert compile_ahead.warm_up(rk.integrate) is False

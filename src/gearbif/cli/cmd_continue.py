@@ -246,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.kernels.gear_integrate import compile_while_waiting
     from gearbif.model.gear_model import build_model
 
-    compile_while_waiting("jacobian_product")    # shooting's monodromies; no Lyapunov kernel
+    # shooting's monodromies, the orbits' samples and the grazing search; no Lyapunov kernel
+    compile_while_waiting("jacobian_product", "mesh_quantities", "event_values")
 
     _check(args)
     case = with_condensation(load_case(args.case), args)

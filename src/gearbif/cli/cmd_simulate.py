@@ -208,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.kernels.gear_integrate import compile_while_waiting
     from gearbif.model.gear_model import build_model
 
-    compile_while_waiting()      # a simulation calls neither the Jacobian product nor Benettin's kernel
+    compile_while_waiting("mesh_quantities")  # the samples' forces; no Jacobian product, no Benettin kernel
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
     check_outputs(args)

@@ -156,6 +156,21 @@ def _exit_status(code: object) -> int:
     return EXIT_INTERNAL
 
 
+#: Commands that integrate in this process: with an empty kernel cache they start the
+#: compile helper before reading their case (:func:`gearbif.kernels.compile_ahead.warm_up`).
+#: ``sweep``, ``map`` and ``run`` compile in their worker pool's server instead.
+WARM_UP_COMMANDS = frozenset({"simulate", "continue", "classify", "lyapunov"})
+
+
+def _warm_up_compiler() -> None:
+    """Start the compile helper when the integrator is not in the cache (an optimisation only)."""
+    try:
+        from gearbif.kernels import compile_ahead, rk
+        compile_ahead.warm_up(rk.integrate)
+    except Exception:  # pragma: no cover - the command compiles by itself
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``gearbif`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -167,6 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version, usage errors (2)
             return _exit_status(exc.code)
         debug = debug or args.debug
+        if args.command in WARM_UP_COMMANDS:
+            _warm_up_compiler()
         if debug:
             return int(args.handler(args) or 0)
         # warnings (numpy RuntimeWarnings, ...) become one line each after a successful run;

@@ -14,7 +14,7 @@ import numpy as np
 from ..kernels import codes as rk
 from ..kernels import gear as gk
 from ..kernels.codes import METHOD_CODES, step_control
-from ..kernels.gear_integrate import integrate_gear
+from ..kernels.gear_integrate import integrate_gear, integrator_ahead
 
 STATUS_TEXT = {
     rk.STATUS_OK: "ok",
@@ -102,7 +102,12 @@ def divergence_bound(model) -> float:
 
 
 def initial_mode(model, args, tau0: float, y0: np.ndarray) -> np.ndarray:
-    """Contact state of every mesh at (tau0, y0)."""
+    """Contact state of every mesh at (tau0, y0).
+
+    Every gear run starts here: on a cold start the integrator is handed to the
+    compile helper first (:func:`gearbif.kernels.gear_integrate.integrator_ahead`).
+    """
+    integrator_ahead(args, y0.shape[0], model.n_mesh)
     mode = np.empty(model.n_mesh, dtype=np.int64)
     gk.kernels_for(args).mode_from_state(float(tau0), np.ascontiguousarray(y0, dtype=float), args,
                                          mode)

@@ -94,6 +94,22 @@ def cache_key_is_extended(dispatcher) -> bool:
     return isinstance(getattr(dispatcher, "_cache", None), _SourceHashedCache)
 
 
+def has_current_entry(dispatcher) -> bool:
+    """True when ``dispatcher``'s on-disk cache holds any specialisation of the present sources.
+
+    Reads the cache index only; False for a dispatcher without an on-disk cache or
+    on any error. Tells a cold start (nothing compiled for these sources) before
+    the argument types of the first call are known.
+    """
+    cache = getattr(dispatcher, "_cache", None)
+    if not isinstance(cache, FunctionCache):
+        return False
+    try:
+        return any(key[-1] == KERNEL_SOURCE_HASH for key in cache._cache_file._load_index())
+    except Exception:      # a numba without this layout: as if cold
+        return False
+
+
 def is_cached(dispatcher, arg_types) -> bool:
     """True when ``dispatcher``'s on-disk cache holds a specialisation for ``arg_types``.
 

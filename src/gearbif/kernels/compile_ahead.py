@@ -1,34 +1,49 @@
-"""Compile one cached kernel in a second process while this one compiles the others.
+"""Compile cached kernels in a second process while this one compiles the others.
 
 A cold start (empty numba cache) of a gear command compiles the integrator
 :func:`gearbif.kernels.rk.integrate` and, independently of it, the gear
 callables and the Runge-Kutta pair that reach it as function pointers
 (:mod:`gearbif.kernels.gear_integrate`). numba compiles under one global lock,
 so in one process these run one after the other. The integrator needs only
-the callables' *signatures*, not their code: :func:`start` hands its argument
-types to a fresh interpreter, which compiles it into the on-disk cache, while
-this process compiles the callables; :meth:`AheadCompilation.finish` then waits
-for it, and the caller's own ``compile`` loads the result from the cache. On a
-machine with two cores the cold start is then about the longer of the two
-instead of their sum (``benchmarks/bench_cold_start.py``).
+the callables' *signatures*, not their code: it is handed, as argument types,
+to a second interpreter (a :class:`CompileHelper`), which compiles it into the
+on-disk cache while this process compiles the callables; the caller's own
+``compile`` then loads the result from the cache. On a machine with two cores
+the cold start is then about the longer of the two instead of their sum
+(``benchmarks/bench_cold_start.py``).
 
-Nothing depends on the second process succeeding: when it fails, is slow or
-cannot write the cache, the caller's ``compile`` compiles in this process as
-before. It is not started when the kernel is already cached or compiled here,
-when numba's JIT is disabled, or when ``GEARBIF_COMPILE_AHEAD=0``. The second
-process compiles what this one would otherwise compile itself, so the total
-work is the same; only its order changes.
+The helper takes any number of kernels, one after the other
+(:meth:`CompileHelper.submit`), and says when each is done; the caller hands
+it more as soon as it is idle (:meth:`CompileHelper.idle`), so that both
+cores stay busy until the last kernel is compiled
+(:func:`gearbif.kernels.gear_integrate._prepare`). It is started *warm*
+(:func:`warm_up`, from the command line before a command parses its case):
+it imports numba and the kernels' modules and sets up numba's compiler while
+the command is still reading its input, which takes a second off the
+integrator's path.
+
+Nothing depends on the helper succeeding: when it fails, is slow or cannot
+write the cache, the caller's ``compile`` compiles in this process as before.
+No helper is started when the kernel is already cached or compiled here, when
+numba's JIT is disabled, or when ``GEARBIF_COMPILE_AHEAD=0``. The helper
+compiles what this process would otherwise compile itself, so the total work
+is the same; only its order changes.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import pickle
+import select
 import subprocess
 import sys
+import threading
+import time
+from collections import deque
 from dataclasses import dataclass
 
-from .caching import is_cached
+from .caching import has_current_entry, is_cached
 
 #: Environment switch: ``0`` turns compiling ahead off (for this process and its children).
 ENV_SWITCH = "GEARBIF_COMPILE_AHEAD"
@@ -36,11 +51,37 @@ ENV_SWITCH = "GEARBIF_COMPILE_AHEAD"
 #: Longest wait for the second process [s]; after it, this process compiles by itself.
 WAIT_SECONDS = 600.0
 
-_CHILD = (
-    "import importlib, pickle, sys\n"
-    "module, name, arg_types = pickle.load(sys.stdin.buffer)\n"
-    "getattr(importlib.import_module(module), name).compile(arg_types)\n"
-)
+#: What a helper imports while it waits for its first kernel.
+WARM_MODULES = ("gearbif.kernels.gear_integrate",)
+
+# The helper: import, set up numba's compiler (one tiny uncached function), then compile
+# each (module, qualified name, argument types) read from stdin and answer "number ok" on
+# stdout (numbered from 0 in the order received), until stdin ends.
+_CHILD = """\
+import importlib, pickle, sys
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+from numba import njit
+njit(lambda x: x + 1)(1)
+inp, out = sys.stdin.buffer, sys.stdout.buffer
+number = -1
+while True:
+    try:
+        module, qualname, arg_types = pickle.load(inp)
+    except EOFError:
+        break
+    number += 1
+    try:
+        obj = importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        obj.compile(arg_types)
+        ok = 1
+    except Exception:
+        ok = 0
+    out.write(b"%d %d\\n" % (number, ok))
+    out.flush()
+"""
 
 
 def enabled() -> bool:
@@ -51,68 +92,316 @@ def enabled() -> bool:
     return not config.DISABLE_JIT
 
 
+def _reachable(dispatcher) -> tuple[str, str] | None:
+    """(module, qualified name) under which a fresh interpreter finds ``dispatcher``, or None."""
+    fn = dispatcher.py_func
+    module, qualname = fn.__module__, fn.__qualname__
+    obj = sys.modules.get(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part, None)
+    return (module, qualname) if obj is dispatcher else None
+
+
+def job_payload(dispatcher, arg_types: tuple) -> bytes | None:
+    """What a helper reads to compile ``dispatcher`` for ``arg_types``; None when it cannot.
+
+    It cannot when the kernel is not reachable by module and name from a fresh
+    interpreter, or its argument types do not pickle.
+    """
+    where = _reachable(dispatcher)
+    if where is None:
+        return None
+    try:
+        return pickle.dumps((*where, tuple(arg_types)), protocol=-1)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return None
+
+
+class CompileHelper:
+    """A second interpreter that compiles cached kernels on request, one after the other.
+
+    Start it with :meth:`start`; :meth:`submit` hands it a kernel and its
+    argument types and returns a job number; :meth:`wait` waits for a job (or
+    all), :meth:`idle` says, without waiting, whether it has finished all it
+    was given. :meth:`close` lets it end after its current kernel,
+    :meth:`cancel` stops it at once.
+    """
+
+    def __init__(self, process: subprocess.Popen):
+        self.process = process
+        self._submitted = 0
+        self._results: dict[int, bool] = {}
+        self._buffer = b""
+
+    @classmethod
+    def start(cls, env: dict | None = None,
+              warm: tuple[str, ...] = WARM_MODULES) -> CompileHelper | None:
+        """A new helper importing ``warm``; ``env`` its environment (default: this one's).
+
+        Compiling ahead is off in the helper itself. None when it cannot be started.
+        """
+        env = dict(os.environ if env is None else env)
+        env[ENV_SWITCH] = "0"
+        try:
+            process = subprocess.Popen([sys.executable, "-c", _CHILD, *warm],
+                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                       stderr=subprocess.DEVNULL, env=env)
+        except OSError:
+            return None
+        return cls(process)
+
+    @property
+    def alive(self) -> bool:
+        """True while the helper process runs and takes kernels."""
+        return self.process is not None and self.process.poll() is None
+
+    def submit(self, dispatcher, arg_types: tuple) -> int | None:
+        """Hand over ``dispatcher`` for ``arg_types`` (numba types); its job number, or None.
+
+        None when the helper has ended or the kernel cannot be handed over (see
+        :func:`job_payload`).
+        """
+        return self.submit_payload(job_payload(dispatcher, arg_types))
+
+    def submit_payload(self, payload: bytes | None) -> int | None:
+        """:meth:`submit` of a kernel already made a :func:`job_payload`."""
+        if payload is None or not self.alive:
+            return None
+        try:
+            self.process.stdin.write(payload)
+            self.process.stdin.flush()
+        except OSError:
+            return None
+        self._submitted += 1
+        return self._submitted - 1
+
+    def _read(self, timeout: float | None) -> bool:
+        """Read the answers that arrive within ``timeout`` seconds (None: until one does).
+
+        False when the helper's output has ended (it exited).
+        """
+        fd = self.process.stdout.fileno()
+        ready, _, _ = select.select([fd], [], [], timeout)
+        if not ready:
+            return True
+        chunk = os.read(fd, 4096)
+        if not chunk:
+            return False
+        self._buffer += chunk
+        *lines, self._buffer = self._buffer.split(b"\n")
+        for line in lines:
+            number, ok = line.split()
+            self._results[int(number)] = ok == b"1"
+        return True
+
+    def idle(self) -> bool:
+        """True when every kernel handed over is done (or the helper has ended); no waiting."""
+        if self.process is None:
+            return True
+        while len(self._results) < self._submitted:
+            before = len(self._results)
+            if not self._read(0.0):
+                return True
+            if len(self._results) == before:
+                return False
+        return True
+
+    def wait(self, job: int | None = None, timeout: float = WAIT_SECONDS) -> bool:
+        """Wait for job ``job`` (None: every job handed over); True when it compiled.
+
+        After ``timeout`` seconds, or interrupted while waiting (Ctrl-C), the
+        helper is stopped and the answer is False.
+        """
+        if self.process is None:
+            return False
+        jobs = range(self._submitted) if job is None else (job,)
+        deadline = time.monotonic() + timeout
+        try:
+            while any(j not in self._results for j in jobs):
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    self.cancel()
+                    return False
+                if not self._read(left):
+                    break
+        except BaseException:
+            self.cancel()
+            raise
+        return all(self._results.get(j, False) for j in jobs)
+
+    def close(self) -> None:
+        """Let the helper end once its current kernel is compiled (no more are taken)."""
+        if self.process is not None:
+            try:
+                self.process.stdin.close()
+            except OSError:
+                pass
+
+    def cancel(self) -> None:
+        """Stop the helper now (this process then compiles by itself)."""
+        if self.process is not None:
+            self.process.kill()
+            self.process.wait()
+            self.process.stdout.close()
+            self.close()
+            self.process = None
+
+
+_SHARED: list[CompileHelper] = []
+
+
+def _close_shared() -> None:
+    for helper in _SHARED:
+        helper.close()
+
+
+atexit.register(_close_shared)
+
+
+def shared_helper(start: bool = True) -> CompileHelper | None:
+    """This process's helper; started when there is none running and ``start``."""
+    if _SHARED and not _SHARED[0].alive:
+        _SHARED.clear()
+    if not _SHARED and start and enabled():
+        helper = CompileHelper.start()
+        if helper is not None:
+            _SHARED.append(helper)
+    return _SHARED[0] if _SHARED else None
+
+
+def warm_up(dispatcher) -> bool:
+    """Start this process's helper now when ``dispatcher`` has nothing for these sources in
+    its cache (a cold start ahead); True when one runs.
+
+    Called by the command line before a command reads its case, so that the helper
+    has imported and set up numba by the time the first kernel's types are known.
+    """
+    if not enabled() or has_current_entry(dispatcher):
+        return False
+    return shared_helper() is not None
+
+
 @dataclass
 class AheadCompilation:
-    """A kernel being compiled by a second process (:func:`start`)."""
+    """A kernel being compiled by the helper (:func:`start`)."""
 
-    process: subprocess.Popen | None
+    helper: CompileHelper | None
+    job: int | None = None
+
+    @property
+    def process(self) -> subprocess.Popen | None:
+        """The helper's process, None when nothing was handed over."""
+        return None if self.helper is None or self.job is None else self.helper.process
 
     def finish(self, timeout: float = WAIT_SECONDS) -> bool:
-        """Wait for the second process; True when it ended normally (the cache then holds the kernel).
+        """Wait for the kernel; True when it compiled (the cache then holds it).
 
-        Interrupted while waiting (Ctrl-C), or after ``timeout`` seconds, it stops the
-        second process instead.
+        Interrupted while waiting (Ctrl-C), or after ``timeout`` seconds, the helper
+        is stopped instead.
         """
         if self.process is None:
             return False
         try:
-            return self.process.wait(timeout=timeout) == 0
-        except subprocess.TimeoutExpired:
-            self.cancel()
-            return False
-        except BaseException:
-            self.cancel()
-            raise
+            return self.helper.wait(self.job, timeout)
         finally:
-            self.process = None
+            self.job = None
 
     def cancel(self) -> None:
-        """Stop the second process (this one then compiles by itself)."""
-        if self.process is not None:
-            self.process.kill()
-            self.process.wait()
-            self.process = None
+        """Stop the helper (this process then compiles by itself)."""
+        if self.helper is not None:
+            self.helper.cancel()
+        self.job = None
 
 
-def start(dispatcher, arg_types: tuple) -> AheadCompilation:
-    """Start compiling ``dispatcher`` for ``arg_types`` (numba types) in a second process.
+def start(dispatcher, arg_types: tuple, helper: CompileHelper | None = None) -> AheadCompilation:
+    """Start compiling ``dispatcher`` for ``arg_types`` (numba types) in the helper.
 
-    Returns a handle whose :meth:`~AheadCompilation.finish` the caller awaits
-    before its own ``dispatcher.compile(arg_types)``. Nothing is started
-    (``process`` None) when the kernel is compiled in this process or cached
+    ``helper`` defaults to this process's (:func:`shared_helper`, started if
+    needed). Returns a handle whose :meth:`~AheadCompilation.finish` the caller
+    awaits before its own ``dispatcher.compile(arg_types)``. Nothing is handed
+    over (``process`` None) when the kernel is compiled in this process or cached
     already, or compiling ahead is off (:func:`enabled`).
     """
     arg_types = tuple(arg_types)
     if not enabled() or arg_types in dispatcher.overloads or is_cached(dispatcher, arg_types):
         return AheadCompilation(None)
-    return AheadCompilation(spawn(dispatcher, arg_types))
+    helper = shared_helper() if helper is None else helper
+    if helper is None:
+        return AheadCompilation(None)
+    return AheadCompilation(helper, helper.submit(dispatcher, arg_types))
 
 
-def spawn(dispatcher, arg_types: tuple, env: dict | None = None) -> subprocess.Popen | None:
-    """A fresh interpreter compiling ``dispatcher`` for ``arg_types`` into the on-disk cache.
+#: How often [s] :func:`compile_shared` looks whether the helper is idle.
+POLL_SECONDS = 0.02
 
-    ``env`` is its environment (default: this one's); compiling ahead is off in it.
-    None when the process cannot be started or the types cannot be handed over.
+
+@dataclass(frozen=True)
+class SharedCompilation:
+    """What :func:`compile_shared` did: kernels compiled here, handed to the helper, and
+    whether the helper compiled all it was handed (else they compile here when called)."""
+
+    here: int
+    helper: int
+    helper_ok: bool
+
+
+def compile_shared(jobs, helper: CompileHelper | None,
+                   timeout: float = WAIT_SECONDS) -> SharedCompilation:
+    """Compile every ``(dispatcher, arg_types)`` of ``jobs``, here and in ``helper`` at once.
+
+    This process takes the jobs from the front of the list; whenever the helper
+    is idle (it may still be compiling what it was given before), a watching
+    thread hands it the last job left, so both cores stay busy until the list
+    is done (list scheduling). Put first what this process needs first. Returns
+    once the helper has finished everything it was given (or ``timeout``
+    seconds have passed: it is then stopped). Jobs already compiled here are
+    skipped.
     """
-    fn = dispatcher.py_func
-    env = dict(os.environ if env is None else env)
-    env[ENV_SWITCH] = "0"
-    try:
-        payload = pickle.dumps((fn.__module__, fn.__name__, tuple(arg_types)), protocol=-1)
-        process = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        process.stdin.write(payload)
-        process.stdin.close()
-    except (OSError, pickle.PicklingError, TypeError, AttributeError):
+    queue = deque((d, tuple(t)) for d, t in jobs if tuple(t) not in d.overloads)
+    payloads = {id(job): job_payload(*job) for job in queue} if helper is not None else {}
+    lock = threading.Lock()
+    stop = threading.Event()
+    handed = [0]
+
+    def last_movable():
+        """The last job left that the helper can take, removed from the queue (or None)."""
+        with lock:
+            for k in range(len(queue) - 1, -1, -1):
+                if payloads.get(id(queue[k])) is not None:
+                    job = queue[k]
+                    del queue[k]
+                    return job
         return None
-    return process
+
+    def watch():
+        while not stop.is_set():
+            if helper.idle():
+                job = last_movable()
+                if job is None:
+                    return
+                if helper.submit_payload(payloads[id(job)]) is None:    # the helper ended
+                    with lock:
+                        queue.append(job)
+                    return
+                handed[0] += 1
+            stop.wait(POLL_SECONDS)
+
+    watcher = None
+    if helper is not None and helper.alive:
+        watcher = threading.Thread(target=watch, name="gearbif-compile-share", daemon=True)
+        watcher.start()
+    here = 0
+    try:
+        while True:
+            with lock:
+                job = queue.popleft() if queue else None
+            if job is None:
+                break
+            job[0].compile(job[1])
+            here += 1
+    finally:
+        stop.set()
+        if watcher is not None:
+            watcher.join()
+    ok = helper.wait(timeout=timeout) if helper is not None and helper.process is not None else True
+    return SharedCompilation(here, handed[0], bool(ok))

@@ -34,6 +34,7 @@ from . import gear as gk
 from . import noop
 from .lyapunov import benettin_qr, benettin_tangent
 from .pairs import PAIR_MODULES
+from .codes import N_COUNTERS, step_control
 from .rk import integrate
 
 _f8 = types.float64
@@ -42,6 +43,7 @@ _b = types.boolean
 _v = types.float64[::1]
 _iv = types.int64[::1]
 _m = types.float64[:, ::1]
+_m_i = types.int64[:, ::1]
 _t3 = types.float64[:, :, ::1]
 
 
@@ -133,10 +135,8 @@ def gear_callables(args, jvp_columns: int, args_type=None):
     columns = min(int(jvp_columns), 2)
 
     def make():
-        jvp = (noop.no_jvp, kind.jvp_one, kind.jvp)[columns]
-        fns = (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
-        return PointerTuple(FunctionPointer(f, s)
-                            for f, s in zip(fns, system_signatures(args_type)))
+        return PointerTuple(FunctionPointer(f, s) for f, s in
+                            zip(_gear_system(kind, columns), system_signatures(args_type)))
     return _pointers(("system", args_type, columns, kind is gk.CONDENSED), make)
 
 
@@ -200,25 +200,49 @@ def _tangent_kernel_types(ready_types):
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
-def _compile_lyapunov(args, args_type, ready, kernel, columns=1):
-    """Compile a Lyapunov kernel and the callables it takes.
+def _system_kernels(fns, args_type):
+    """(dispatcher, argument types) of the five callables ``fns`` (rhs, jvp, events, ...)."""
+    return [(f, s.args) for f, s in zip(fns, system_signatures(args_type))]
+
+
+def _gear_system(kind, columns):
+    """The five gear callables of model kind ``kind`` with the product for ``columns``."""
+    jvp = (noop.no_jvp, kind.jvp_one, kind.jvp)[min(int(columns), 2)]
+    return (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
+
+
+def _tangent_system(kind):
+    """The five callables of a flow with one tangent vector in the state (full models)."""
+    from . import gear_tangent as gt
+
+    return (gt.rhs_tangent_full, noop.no_jvp, kind.events, kind.event_grad,
+            gt.on_event_tangent_full)
+
+
+def sample_kernel_types(args_type):
+    """Argument types of ``mesh_quantities`` and ``event_values`` (:mod:`gearbif.kernels.gear`)
+    as :func:`gearbif.integrate.simulate.mesh_quantities` and the grazing search call them."""
+    return ((_v, _m, _m_i, args_type, _m, _m, _m), (_v, _m, _m_i, args_type, _m))
+
+
+def _lyapunov_kernels(kind, args_type, ready, kernel, columns=1):
+    """A Lyapunov kernel and the callables it takes, as (dispatcher, argument types).
 
     ``kernel``: "tangent" (one vector in the state, :func:`benettin_tangent`) or
     "matrix" (:func:`benettin_qr` with the Jacobian product of ``columns`` columns).
     """
     if kernel == "tangent":
-        tangent_callables(args, args_type)
-        benettin_tangent.compile(_tangent_kernel_types(ready))
-    else:
-        gear_callables(args, columns, args_type)
-        benettin_qr.compile(_benettin_types(ready))
+        return (_system_kernels(_tangent_system(kind), args_type)
+                + [(benettin_tangent, _tangent_kernel_types(ready))])
+    return (_system_kernels(_gear_system(kind, columns), args_type)
+            + [(benettin_qr, _benettin_types(ready))])
 
 
 #: What a cold first call compiles while the second process compiles the integrator
 #: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
-DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov"})
+DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov", "mesh_quantities"})
 #: Every name :func:`compile_while_waiting` takes.
-COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum"}
+COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum", "event_values"}
 _COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 
 
@@ -226,11 +250,13 @@ def compile_while_waiting(*kernels: str) -> None:
     """Choose what a cold start compiles while it waits for the integrator (:func:`_prepare`).
 
     ``"jacobian_product"`` (the many-column product: monodromies of shooting and
-    continuation) and ``"lyapunov"`` (the one-vector Lyapunov kernel and its
-    callables: the verdicts' evidence) by default; ``"lyapunov_spectrum"`` the
-    kernel of several exponents (with ``"jacobian_product"``: ``gearbif
-    lyapunov``); a command that only simulates passes nothing, so that its own
-    cold start is not lengthened by kernels it never calls.
+    continuation), ``"lyapunov"`` (the one-vector Lyapunov kernel and its
+    callables: the verdicts' evidence) and ``"mesh_quantities"`` (the mesh
+    deflections and forces of every simulation's samples) by default;
+    ``"lyapunov_spectrum"`` the kernel of several exponents (with
+    ``"jacobian_product"``: ``gearbif lyapunov``); ``"event_values"`` the
+    grazing search's (continuation). A command passes what it calls, so that its
+    own cold start is not lengthened by kernels it never calls.
     """
     unknown = set(kernels) - COLD_EXTRAS
     if unknown:
@@ -239,48 +265,126 @@ def compile_while_waiting(*kernels: str) -> None:
     _COLD_EXTRAS.update(kernels)
 
 
+def _cold_kernels(args, args_type, ready, columns, method, lyapunov):
+    """Every kernel a cold first call compiles, as (dispatcher, argument types), longest
+    compile first (:data:`COMPILE_SECONDS`): the call's own callables and pair, and
+    :func:`compile_while_waiting`'s choice."""
+    kind = gk.kernels_for(args)
+    mod = PAIR_MODULES[int(method)]
+    jobs = _system_kernels(_gear_system(kind, columns), args_type)
+    jobs += list(zip((mod.step, mod.error_norm, mod.dense_coeffs),
+                     (s.args for s in pair_signatures(args_type))))
+    samples, events = sample_kernel_types(args_type)
+    if "mesh_quantities" in _COLD_EXTRAS:
+        jobs.append((kind.mesh_quantities, samples))
+    if "event_values" in _COLD_EXTRAS:
+        jobs.append((kind.event_values, events))
+    one_vector = "tangent" if kind is gk.FULL else "matrix"
+    if "lyapunov" in _COLD_EXTRAS:
+        jobs += _lyapunov_kernels(kind, args_type, ready, one_vector)
+    if lyapunov is not None and not ("lyapunov" in _COLD_EXTRAS and lyapunov == one_vector):
+        jobs += _lyapunov_kernels(kind, args_type, ready, lyapunov, max(columns, 1))
+    if "lyapunov_spectrum" in _COLD_EXTRAS:
+        jobs += _lyapunov_kernels(kind, args_type, ready, "matrix", 2)
+    if "jacobian_product" in _COLD_EXTRAS:
+        jobs.append((kind.jvp, system_signatures(args_type)[1].args))
+    unique, seen = [], set()
+    for d, t in jobs:
+        if (d, t) not in seen:
+            seen.add((d, t))
+            unique.append((d, t))
+    return sorted(unique, key=lambda job: -COMPILE_SECONDS.get(job[0].py_func.__name__, 0.5))
+
+
+#: Compile seconds of the kernels a cold start compiles, as traced on one core of the
+#: 2-core development machine (full translational model). Only the order of
+#: :func:`_cold_kernels` depends on them: longest first, so that the second process,
+#: which takes jobs from the end once the integrator is done, gets the short ones and
+#: both cores finish together (longest-processing-time list scheduling).
+COMPILE_SECONDS = {
+    "benettin_qr": 2.7, "step": 1.9, "rhs_tangent_full": 1.9, "jvp_full": 1.6,
+    "jvp_condensed": 1.6, "rhs_full": 1.1, "rhs_condensed": 1.1, "on_event_tangent_full": 1.1,
+    "benettin_tangent": 0.9, "error_norm": 0.9, "jvp_one_full": 0.7, "jvp_one_condensed": 0.7,
+    "mesh_quantities_full": 0.6, "mesh_quantities_condensed": 0.6, "events_full": 0.5,
+    "events_condensed": 0.5, "dense_coeffs": 0.4, "event_grad_full": 0.35,
+    "event_grad_condensed": 0.35, "event_values_full": 0.2, "event_values_condensed": 0.2,
+    "gear_on_event": 0.1, "no_jvp": 0.08,
+}
+
+
 def _prepare(args, jvp_columns, method, arg_values, lyapunov=None):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
     a second process (:mod:`gearbif.kernels.compile_ahead`) while this one
-    compiles the callables and the pair; it is then loaded from the cache. While
-    the second process works, this one would wait: it compiles meanwhile what
-    the verdicts, continuation and Lyapunov commands call next
-    (:func:`compile_while_waiting`), the Jacobian product and the one-vector
-    Lyapunov kernel of the model's kind with its callables (the tangent in the
-    state for a full model, :func:`benettin_tangent`; the matrix path for a
-    condensed one), from the integrator's pointer type alone
-    (:func:`integrator_type`); ``lyapunov`` ("tangent" or "matrix") names the
-    Lyapunov kernel of the call itself, compiled then in any case. So a first
-    command compiles them in time it would otherwise spend waiting.
+    compiles the callables and the pair. While the second process works, this
+    one would wait: it compiles meanwhile what the command calls next
+    (:func:`compile_while_waiting`: by default the Jacobian product, the
+    one-vector Lyapunov kernel of the model's kind with its callables (the
+    tangent in the state for a full model, :func:`benettin_tangent`; the matrix
+    path for a condensed one), and the samples' mesh quantities), from the
+    integrator's pointer type alone (:func:`integrator_type`); ``lyapunov``
+    ("tangent" or "matrix") names the Lyapunov kernel of the call itself,
+    compiled then in any case. Once the integrator is done, the second process
+    takes kernels from the end of that list whenever it is idle
+    (:func:`gearbif.kernels.compile_ahead.compile_shared`), so both cores
+    compile until the list is done. The integrator and everything else is then
+    loaded from the cache.
     """
     args_type = typeof(args)
     columns = min(int(jvp_columns), 2)
     key = (args_type, columns, gk.kernels_for(args) is gk.CONDENSED, int(method))
     if key not in _PREPARED:
         ready = _ready_types(args, arg_values)
-        ahead = compile_ahead.start(integrate, ready)
+        ahead = _AHEAD.pop(ready, None) or compile_ahead.start(integrate, ready)
         try:
+            if ahead.process is not None:
+                compile_ahead.compile_shared(
+                    _cold_kernels(args, args_type, ready, columns, method, lyapunov),
+                    ahead.helper)
             gear_callables(args, columns, args_type)
             gear_pair(args, method, args_type)
-            if ahead.process is not None:
-                one_vector = "tangent" if gk.kernels_for(args) is gk.FULL else "matrix"
-                if "lyapunov" in _COLD_EXTRAS:
-                    _compile_lyapunov(args, args_type, ready, one_vector)
-                if "jacobian_product" in _COLD_EXTRAS:
-                    gear_callables(args, 2, args_type)
-                if "lyapunov_spectrum" in _COLD_EXTRAS:
-                    _compile_lyapunov(args, args_type, ready, "matrix", 2)
-                if lyapunov is not None and not ("lyapunov" in _COLD_EXTRAS
-                                                 and lyapunov == one_vector):
-                    _compile_lyapunov(args, args_type, ready, lyapunov, max(columns, 1))
         except BaseException:
             ahead.cancel()
             raise
         ahead.finish()
         _PREPARED.add(key)
     return gear_callables(args, columns, args_type), gear_pair(args, method, args_type)
+
+
+_AHEAD = {}     # integrator types -> AheadCompilation handed over by integrator_ahead
+_AHEAD_TRIED = set()
+
+
+def integrator_ahead(args, n_state: int, n_mesh: int) -> bool:
+    """Hand the integrator for ``args`` to the compile helper now, on a cold start.
+
+    ``n_state`` is the length of the kernel state, ``n_mesh`` the number of
+    meshes (only the kinds of the arrays matter). The first gear run of a
+    process calls it before it compiles anything else
+    (:func:`gearbif.integrate.flow.initial_mode`), so that the longest compile
+    starts as early as possible; :func:`_prepare` then takes over the handle.
+    Nothing happens when the integrator is compiled or cached here, or already
+    handed over. True when it was handed over now.
+    """
+    key = (gk.kernels_for(args) is gk.CONDENSED, int(n_state), int(n_mesh))
+    if key in _AHEAD_TRIED:         # every later run: one set lookup
+        return False
+    _AHEAD_TRIED.add(key)
+    if not compile_ahead.enabled():
+        return False
+    values = _probe_values(np.empty(n_state), np.empty(n_mesh, dtype=np.int64),
+                           step_control("dop853", 1.0, 1.0, n_state),
+                           np.zeros(2 * n_mesh, dtype=np.int64),
+                           np.zeros(N_COUNTERS, dtype=np.int64))
+    ready = _ready_types(args, values)
+    if ready in _AHEAD or ready in integrate.overloads:
+        return False
+    ahead = compile_ahead.start(integrate, ready)
+    if ahead.process is None:
+        return False
+    _AHEAD[ready] = ahead
+    return True
 
 
 def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
@@ -327,15 +431,11 @@ def tangent_callables(args, args_type=None):
     ``z = [y, v]``, no Jacobian product, the gear's own event functions and
     gradients (they read y alone), the contact change with the saltation of v.
     """
-    from . import gear_tangent as gt
-
     args_type = typeof(args) if args_type is None else args_type
 
     def make():
-        fns = (gt.rhs_tangent_full, noop.no_jvp, gk.FULL.events, gk.FULL.event_grad,
-               gt.on_event_tangent_full)
-        return PointerTuple(FunctionPointer(f, s)
-                            for f, s in zip(fns, system_signatures(args_type)))
+        return PointerTuple(FunctionPointer(f, s) for f, s in
+                            zip(_tangent_system(gk.FULL), system_signatures(args_type)))
     return _pointers(("tangent", args_type), make)
 
 
