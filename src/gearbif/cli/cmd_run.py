@@ -30,7 +30,7 @@ def register(subparsers) -> None:
                     "are then the sweep's, computed once), once the numba kernels are "
                     "compiled, the run computes about 33-42 CPU seconds: measured 18-27 s of "
                     "wall time on a 2-core machine, longer on a busy one; the first run of a "
-                    "fresh install also compiles and caches the kernels (about 25 s more). "
+                    "fresh install also compiles and caches the kernels (about 12 s more). "
                     "Without --quick the grids are finer: about 105-135 CPU seconds, measured "
                     "55-71 s on a 2-core machine.")
     parser.add_argument("case", metavar="CASE", help=_CASE_HELP)

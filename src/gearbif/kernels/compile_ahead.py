@@ -251,8 +251,20 @@ _SHARED: list[CompileHelper] = []
 
 
 def _close_shared() -> None:
+    """At exit: an idle helper that compiled something ends and is waited for (its CPU
+    time is then this process's children's); one still busy, or never used, is stopped."""
     for helper in _SHARED:
-        helper.close()
+        if helper.process is None:
+            continue
+        if helper._submitted and helper.idle():
+            helper.close()
+            try:
+                helper.process.wait(timeout=5.0)
+                helper.process.stdout.close()
+                continue
+            except subprocess.TimeoutExpired:
+                pass
+        helper.cancel()
 
 
 atexit.register(_close_shared)
