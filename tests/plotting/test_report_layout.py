@@ -16,7 +16,7 @@ import json
 import numpy as np
 from matplotlib.figure import Figure
 
-from gearbif.plotting.report_sections import figure_png
+from gearbif.plotting.report_sections import PNG_DPI, figure_png
 
 
 def _grid(suptitle=True):
@@ -93,3 +93,27 @@ def test_other_figure_legends_and_colour_bars_keep_the_constrained_layout():
     fig.colorbar(mesh, ax=ax, label="RMS")
     figure_png(fig, "colour bar", "caption")
     assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+
+
+def test_a_figure_without_a_legend_below_is_laid_out_in_one_pass(monkeypatch):
+    """matplotlib's tight layout with a ``rect`` passes over every extent twice; the whole
+    figure needs one, and that one pass is already where a second would leave the axes."""
+    import matplotlib._tight_layout as tl
+    from matplotlib.layout_engine import TightLayoutEngine
+
+    passes = []
+    adjust = tl._auto_adjust_subplotpars
+    monkeypatch.setattr(tl, "_auto_adjust_subplotpars",
+                        lambda *a, **k: passes.append(k.get("rect")) or adjust(*a, **k))
+    fig = _grid()
+    figure_png(fig, "grid", "caption")
+    assert passes == [None]
+    once = fig.subplotpars
+    params = [once.left, once.right, once.bottom, once.top, once.wspace, once.hspace]
+    saved = fig.dpi
+    fig.dpi = PNG_DPI                      # as figure_png lays it out
+    TightLayoutEngine().execute(fig)       # the two-pass layout
+    fig.dpi = saved
+    again = fig.subplotpars
+    assert np.allclose(params, [again.left, again.right, again.bottom, again.top,
+                                again.wspace, again.hspace], rtol=0.0, atol=1e-9)  # 1e-12 seen

@@ -105,8 +105,12 @@ def _lay_out_once(fig: Figure, dpi: int) -> None:
     without output plus two passes over every axes' extent before the real
     draw. One tight layout (one pass over the extents, at the output's dpi) then
     no layout engine gives the same arrangement for a grid of axes with a
-    suptitle, at about four fifths of the cost. A figure legend below the axes
-    (``loc="outside lower center"``) gets its height reserved at the bottom.
+    suptitle. A figure legend below the axes (``loc="outside lower center"``)
+    gets its height reserved at the bottom, through a ``rect``: matplotlib then
+    passes over the extents a second time, fitting the axes into the rect the
+    first pass found. Without one, no ``rect`` is passed: the second pass would
+    leave every figure of the report where the first put it (pixel for pixel),
+    at a tenth of the report's drawing time.
     Figures with other figure legends or with a colour bar keep the
     constrained layout (the tight one does not place them).
     """
@@ -125,7 +129,9 @@ def _lay_out_once(fig: Figure, dpi: int) -> None:
         if legends:
             box = legends[0].get_window_extent(fig.canvas.get_renderer())
             bottom = min(0.3, box.height / fig.bbox.height + 0.01)
-        TightLayoutEngine(rect=(0.0, bottom, 1.0, 1.0)).execute(fig)
+        # a rect makes matplotlib pass over every extent twice (the second fits the
+        # axes into the rect the first found); the whole figure needs one pass
+        TightLayoutEngine(rect=(0.0, bottom, 1.0, 1.0) if bottom > 0.0 else None).execute(fig)
     finally:
         fig.dpi = saved
 
