@@ -227,8 +227,8 @@ def test_a_cancelled_second_process_is_stopped(tmp_path, rot_model):
 
 
 def test_a_cold_start_hands_the_integrator_over_once(monkeypatch, rot_model):
-    """The first run of a model kind hands the integrator over (when not compiled here);
-    later runs look no further than one set lookup."""
+    """The first run of a model kind hands the integrator over (when none is compiled
+    here); later runs look no further than a dictionary's length or one set lookup."""
     calls = []
     monkeypatch.setattr(gi, "_AHEAD_TRIED", set())
     monkeypatch.setattr(gi.compile_ahead, "start",
@@ -238,13 +238,12 @@ def test_a_cold_start_hands_the_integrator_over_once(monkeypatch, rot_model):
     y0 = rot_model.equilibrium_state()
     _run_a_flow(rot_model, args)
     for _ in range(3):
-        gi.integrator_ahead(args, y0.size, rot_model.n_mesh)
-    # compiled in this process by the flow: nothing to hand over, and asked only once
-    assert calls == []
-    assert len(gi._AHEAD_TRIED) == 1
-    monkeypatch.setattr(gi, "_AHEAD_TRIED", set())
+        assert gi.integrator_ahead(args, y0.size, rot_model.n_mesh) is False
+    assert calls == []          # compiled in this process by the flow: nothing to hand over
     monkeypatch.setattr(gi.integrate, "overloads", {})
-    assert gi.integrator_ahead(args, y0.size, rot_model.n_mesh) is False   # start gave None
+    for _ in range(3):          # none compiled here: asked once per model kind
+        assert gi.integrator_ahead(args, y0.size, rot_model.n_mesh) is False  # start gave None
+    assert len(gi._AHEAD_TRIED) == 1
     assert len(calls) == 1 and calls[0][0] is gi.integrate
     n = y0.size
     ctrl = rk.step_control("dop853", 1e-8, 1e-14, n)

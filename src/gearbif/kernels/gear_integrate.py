@@ -365,10 +365,14 @@ def integrator_ahead(args, n_state: int, n_mesh: int) -> bool:
     (:func:`gearbif.integrate.flow.initial_mode`), so that the longest compile
     starts as early as possible; :func:`_prepare` then takes over the handle.
     Nothing happens when the integrator is compiled or cached here, or already
-    handed over. True when it was handed over now.
+    handed over; nor, since it costs nothing then, once any integrator is compiled in
+    this process (a second model kind takes :func:`_prepare`'s way). True when it
+    was handed over now.
     """
+    if integrate.overloads:         # every run once one is compiled here: 0.1 us
+        return False
     key = (gk.kernels_for(args) is gk.CONDENSED, int(n_state), int(n_mesh))
-    if key in _AHEAD_TRIED:         # every later run: one set lookup
+    if key in _AHEAD_TRIED:
         return False
     _AHEAD_TRIED.add(key)
     if not compile_ahead.enabled():
