@@ -164,7 +164,7 @@ def test_the_helper_answers_each_kernel_in_turn_and_survives_a_failed_one(tmp_pa
     assert len(index) == 1
 
 
-def test_a_kernel_a_fresh_interpreter_cannot_find_is_not_handed_over(tmp_path):
+def test_a_kernel_a_fresh_interpreter_cannot_find_is_not_handed_over(tmp_path, monkeypatch):
     from numba import njit, types
 
     @njit
@@ -172,6 +172,13 @@ def test_a_kernel_a_fresh_interpreter_cannot_find_is_not_handed_over(tmp_path):
         return x
 
     assert compile_ahead.job_payload(local, (types.int64,)) is None
+    from numba.core.caching import NullCache
+
+    from gearbif.kernels import stages
+    sig = (types.int64[::1],) * 2
+    assert compile_ahead.job_payload(stages.copy_into, sig) is not None
+    monkeypatch.setattr(stages.copy_into, "_cache", NullCache())   # found, but no disk cache:
+    assert compile_ahead.job_payload(stages.copy_into, sig) is None  # its compile would be lost
     helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
     try:
         assert helper.submit(local, (types.int64,)) is None

@@ -105,11 +105,14 @@ def _reachable(dispatcher) -> tuple[str, str] | None:
 def job_payload(dispatcher, arg_types: tuple) -> bytes | None:
     """What a helper reads to compile ``dispatcher`` for ``arg_types``; None when it cannot.
 
-    It cannot when the kernel is not reachable by module and name from a fresh
+    It cannot when the kernel has no on-disk cache (what the helper compiled would
+    never reach this process), is not reachable by module and name from a fresh
     interpreter, or its argument types do not pickle.
     """
+    from numba.core.caching import FunctionCache
+
     where = _reachable(dispatcher)
-    if where is None:
+    if where is None or not isinstance(getattr(dispatcher, "_cache", None), FunctionCache):
         return None
     try:
         return pickle.dumps((*where, tuple(arg_types)), protocol=-1)
