@@ -46,11 +46,18 @@ _QUEUE = None  # set in each worker by _init_worker
 
 
 def warm_up() -> None:
-    """Compile the simulation kernels in this process (a tiny run of a built-in case)."""
+    """Compile the simulation kernels in this process (a tiny run of a built-in case).
+
+    On a cold start the compile helper is started first, so that it has set up
+    numba by the time the run hands it the integrator
+    (:func:`gearbif.kernels.compile_ahead.warm_up`).
+    """
     from ..integrate.result import SimulationOptions
     from ..integrate.simulate import simulate
+    from ..kernels import compile_ahead, rk
 
     try:
+        compile_ahead.warm_up(rk.integrate)
         simulate("masoumi2015-rotational", 2000.0,
                  options=SimulationOptions(transient_periods=1, periods=1, samples_per_period=2))
     except Exception:  # pragma: no cover - warming is an optimisation only
