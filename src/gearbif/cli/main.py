@@ -160,13 +160,27 @@ def _exit_status(code: object) -> int:
 #: compile helper before reading their case (:func:`gearbif.kernels.compile_ahead.warm_up`).
 #: ``sweep``, ``map`` and ``run`` compile in their worker pool's server instead.
 WARM_UP_COMMANDS = frozenset({"simulate", "continue", "classify", "lyapunov"})
+#: Commands that compile the integrator on first use (in this process or their workers).
+COMPILING_COMMANDS = WARM_UP_COMMANDS | {"sweep", "map", "run"}
+
+COLD_START_NOTICE = ("gearbif: first use of the numba kernels of this install: compiling "
+                     "them (10-20 s, once; cached for later runs)")
 
 
-def _warm_up_compiler() -> None:
-    """Start the compile helper when the integrator is not in the cache (an optimisation only)."""
+def _warm_up_compiler(command: str) -> None:
+    """On a cold start (nothing of the integrator cached for these sources): say so on a
+    terminal, and start the compile helper for a single-process command. An optimisation
+    and a notice only: any failure here leaves the command to compile by itself."""
     try:
         from gearbif.kernels import compile_ahead, rk
-        compile_ahead.warm_up(rk.integrate)
+        from gearbif.kernels.caching import has_current_entry
+
+        if has_current_entry(rk.integrate):
+            return
+        if hasattr(sys.stderr, "isatty") and sys.stderr.isatty():
+            print(COLD_START_NOTICE, file=sys.stderr, flush=True)
+        if command in WARM_UP_COMMANDS:
+            compile_ahead.warm_up(rk.integrate)
     except Exception:  # pragma: no cover - the command compiles by itself
         pass
 
@@ -182,8 +196,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version, usage errors (2)
             return _exit_status(exc.code)
         debug = debug or args.debug
-        if args.command in WARM_UP_COMMANDS:
-            _warm_up_compiler()
+        if args.command in COMPILING_COMMANDS:
+            _warm_up_compiler(args.command)
         if debug:
             return int(args.handler(args) or 0)
         # warnings (numpy RuntimeWarnings, ...) become one line each after a successful run;
