@@ -331,3 +331,21 @@ def test_a_cold_cache_is_told_before_the_types_are_known(rot_model):
     assert has_current_entry(rk.integrate)          # written by the flow (or earlier)
     assert not has_current_entry(njit(lambda x: x))  # no on-disk cache at all
     assert compile_ahead.warm_up(rk.integrate) is False
+
+
+def test_at_exit_an_idle_helper_ends_and_an_unused_one_is_left_to_be_stopped(tmp_path):
+    from gearbif.kernels import stages
+
+    unused = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
+    used = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
+    try:
+        assert unused.end_if_idle() is False and unused.alive     # never handed a kernel
+        job = used.submit(stages.copy_into, _copy_types("int16")[0])
+        assert used.wait(job, timeout=300)
+        process = used.process
+        assert used.end_if_idle() is True                          # ended, and waited for
+        assert used.process is None and process.returncode == 0
+    finally:
+        unused.cancel()
+        used.cancel()
+    assert not unused.alive

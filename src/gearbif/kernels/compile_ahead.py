@@ -240,6 +240,23 @@ class CompileHelper:
             except OSError:
                 pass
 
+    def end_if_idle(self, timeout: float = 5.0) -> bool:
+        """Close a helper that compiled something and is idle, and wait for it to end.
+
+        True when it ended so; False (nothing done) when it is busy, was never
+        handed a kernel, or did not end within ``timeout`` seconds.
+        """
+        if self.process is None or not self._submitted or not self.idle():
+            return False
+        self.close()
+        try:
+            self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return False
+        self.process.stdout.close()
+        self.process = None
+        return True
+
     def cancel(self) -> None:
         """Stop the helper now (this process then compiles by itself)."""
         if self.process is not None:
@@ -257,27 +274,18 @@ def _close_shared() -> None:
     """At exit: an idle helper that compiled something ends and is waited for (its CPU
     time is then this process's children's); one still busy, or never used, is stopped."""
     for helper in _SHARED:
-        if helper.process is None:
-            continue
-        if helper._submitted and helper.idle():
-            helper.close()
-            try:
-                helper.process.wait(timeout=5.0)
-                helper.process.stdout.close()
-                continue
-            except subprocess.TimeoutExpired:
-                pass
-        helper.cancel()
+        if helper.process is not None and not helper.end_if_idle():
+            helper.cancel()
 
 
 atexit.register(_close_shared)
 
 
-def shared_helper(start: bool = True) -> CompileHelper | None:
-    """This process's helper; started when there is none running and ``start``."""
+def shared_helper() -> CompileHelper | None:
+    """This process's helper, started when there is none running (None when it cannot be)."""
     if _SHARED and not _SHARED[0].alive:
         _SHARED.clear()
-    if not _SHARED and start and enabled():
+    if not _SHARED and enabled():
         helper = CompileHelper.start()
         if helper is not None:
             _SHARED.append(helper)
