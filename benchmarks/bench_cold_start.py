@@ -2,8 +2,10 @@
 
 Every run is a fresh interpreter; a *cold* run has empty ``NUMBA_CACHE_DIR`` and
 ``GEARBIF_CACHE_DIR`` (nothing compiled yet), the *warm* run repeats it on the
-caches the cold run filled. Measured, with wall and CPU seconds (the process's
-own, from ``getrusage``) and the ratio of the wall time to the baseline:
+caches the cold run filled. Measured, with wall and CPU seconds (``getrusage`` of
+the children: the command's process and every process it waited for, the
+compile helper of :mod:`gearbif.kernels.compile_ahead` included since it is
+waited for at exit) and the ratio of the wall time to the baseline:
 
 * baseline: ``python -c "import numba, scipy"`` (what every kernel command imports);
 * compile: a script that builds the translational paper case and times, inside
