@@ -35,7 +35,6 @@ from __future__ import annotations
 import atexit
 import os
 import pickle
-import select
 import subprocess
 import sys
 import threading
@@ -134,7 +133,12 @@ class CompileHelper:
         self.process = process
         self._submitted = 0
         self._results: dict[int, bool] = {}
-        self._buffer = b""
+        self._ended = False
+        self._changed = threading.Condition()
+        # answers are read by a thread of their own (a pipe cannot be polled everywhere)
+        self._reader = threading.Thread(target=self._read_answers, args=(process.stdout,),
+                                        name="gearbif-compile-answers", daemon=True)
+        self._reader.start()
 
     @classmethod
     def start(cls, env: dict | None = None,
@@ -170,44 +174,36 @@ class CompileHelper:
         """:meth:`submit` of a kernel already made a :func:`job_payload`."""
         if payload is None or not self.alive:
             return None
+        with self._changed:
+            try:
+                self.process.stdin.write(payload)
+                self.process.stdin.flush()
+            except (OSError, ValueError):
+                return None
+            self._submitted += 1
+            return self._submitted - 1
+
+    def _read_answers(self, stream) -> None:
+        """The answer thread: record each "number ok" line until the helper's output ends."""
         try:
-            self.process.stdin.write(payload)
-            self.process.stdin.flush()
-        except OSError:
-            return None
-        self._submitted += 1
-        return self._submitted - 1
-
-    def _read(self, timeout: float | None) -> bool:
-        """Read the answers that arrive within ``timeout`` seconds (None: until one does).
-
-        False when the helper's output has ended (it exited).
-        """
-        fd = self.process.stdout.fileno()
-        ready, _, _ = select.select([fd], [], [], timeout)
-        if not ready:
-            return True
-        chunk = os.read(fd, 4096)
-        if not chunk:
-            return False
-        self._buffer += chunk
-        *lines, self._buffer = self._buffer.split(b"\n")
-        for line in lines:
-            number, ok = line.split()
-            self._results[int(number)] = ok == b"1"
-        return True
+            for line in stream:
+                parts = line.split()
+                if len(parts) == 2 and parts[0].isdigit():
+                    with self._changed:
+                        self._results[int(parts[0])] = parts[1] == b"1"
+                        self._changed.notify_all()
+        except (OSError, ValueError):      # the pipe closed under it (cancel)
+            pass
+        with self._changed:
+            self._ended = True
+            self._changed.notify_all()
 
     def idle(self) -> bool:
         """True when every kernel handed over is done (or the helper has ended); no waiting."""
         if self.process is None:
             return True
-        while len(self._results) < self._submitted:
-            before = len(self._results)
-            if not self._read(0.0):
-                return True
-            if len(self._results) == before:
-                return False
-        return True
+        with self._changed:
+            return self._ended or len(self._results) >= self._submitted
 
     def wait(self, job: int | None = None, timeout: float = WAIT_SECONDS) -> bool:
         """Wait for job ``job`` (None: every job handed over); True when it compiled.
@@ -217,20 +213,24 @@ class CompileHelper:
         """
         if self.process is None:
             return False
-        jobs = range(self._submitted) if job is None else (job,)
         deadline = time.monotonic() + timeout
         try:
-            while any(j not in self._results for j in jobs):
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    self.cancel()
-                    return False
-                if not self._read(left):
-                    break
+            with self._changed:
+                jobs = range(self._submitted) if job is None else (job,)
+                while not self._ended and any(j not in self._results for j in jobs):
+                    left = deadline - time.monotonic()
+                    if left <= 0.0:
+                        break
+                    self._changed.wait(left)
+                done = all(j in self._results for j in jobs)
+                ok = all(self._results.get(j, False) for j in jobs)
         except BaseException:
             self.cancel()
             raise
-        return all(self._results.get(j, False) for j in jobs)
+        if not done and not self._ended:        # timed out
+            self.cancel()
+            return False
+        return ok
 
     def close(self) -> None:
         """Let the helper end once its current kernel is compiled (no more are taken)."""
@@ -253,18 +253,22 @@ class CompileHelper:
             self.process.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             return False
+        self._end_answers()
+        return True
+
+    def _end_answers(self) -> None:
+        """After the process ended: let the answer thread finish, close its pipe."""
+        self._reader.join(timeout=5.0)
         self.process.stdout.close()
         self.process = None
-        return True
 
     def cancel(self) -> None:
         """Stop the helper now (this process then compiles by itself)."""
         if self.process is not None:
             self.process.kill()
             self.process.wait()
-            self.process.stdout.close()
             self.close()
-            self.process = None
+            self._end_answers()
 
 
 _SHARED: list[CompileHelper] = []
