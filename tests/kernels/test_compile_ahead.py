@@ -187,6 +187,22 @@ def test_a_kernel_a_fresh_interpreter_cannot_find_is_not_handed_over(tmp_path, m
         helper.cancel()
 
 
+class _SlowKernel:
+    """A job only this process can take (not reachable by name), compiling for 0.5 s."""
+
+    def __init__(self):
+        self.overloads, self.compiled = {}, []
+
+    def py_func(self):
+        pass
+
+    def compile(self, arg_types):
+        import time
+
+        time.sleep(0.5)
+        self.compiled.append(arg_types)
+
+
 def test_compile_shared_divides_the_jobs_and_compiles_each_once(tmp_path):
     """This process takes jobs from the front, the idle helper from the back; together
     they compile every job exactly once."""
@@ -194,17 +210,19 @@ def test_compile_shared_divides_the_jobs_and_compiles_each_once(tmp_path):
 
     sigs = _copy_types("int8", "uint8", "int32", "uint32", "float32")
     fresh = [s for s in sigs if s not in stages.copy_into.overloads]
+    slow = _SlowKernel()        # first, and this process's alone: the watcher meanwhile
     helper = compile_ahead.CompileHelper.start(_helper_env(tmp_path), warm=())
     try:
-        done = compile_ahead.compile_shared([(stages.copy_into, s) for s in sigs], helper,
-                                            timeout=300)
+        done = compile_ahead.compile_shared(
+            [(slow, ())] + [(stages.copy_into, s) for s in sigs], helper, timeout=300)
     finally:
         helper.close()
+    assert slow.compiled == [()]
     assert done.helper_ok
-    assert done.here + done.helper == len(fresh)
+    assert done.here - 1 + done.helper == len(fresh)
     assert done.helper >= 1                     # idle from the start: it takes the last job
     here = [s for s in fresh if s in stages.copy_into.overloads]
-    assert len(here) == done.here
+    assert len(here) == done.here - 1
     assert sigs[-1] not in here                 # the last job went to the helper
     helper.process.wait(timeout=60)
 
