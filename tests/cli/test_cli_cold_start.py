@@ -20,7 +20,7 @@ class _Terminal(io.StringIO):
 @pytest.fixture
 def started(monkeypatch):
     calls = []
-    monkeypatch.setattr(compile_ahead, "warm_up", lambda d: calls.append(d) or True)
+    monkeypatch.setattr(compile_ahead, "shared_helper", lambda: calls.append(1) or None)
     return calls
 
 

@@ -180,7 +180,7 @@ def _warm_up_compiler(command: str) -> None:
         if hasattr(sys.stderr, "isatty") and sys.stderr.isatty():
             print(COLD_START_NOTICE, file=sys.stderr, flush=True)
         if command in WARM_UP_COMMANDS:
-            compile_ahead.warm_up(rk.integrate)
+            compile_ahead.shared_helper()      # (cold: known already, the index read once)
     except Exception:  # pragma: no cover - the command compiles by itself
         pass
 

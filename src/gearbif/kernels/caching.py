@@ -94,6 +94,23 @@ def cache_key_is_extended(dispatcher) -> bool:
     return isinstance(getattr(dispatcher, "_cache", None), _SourceHashedCache)
 
 
+def disk_cache(dispatcher) -> FunctionCache | None:
+    """``dispatcher``'s on-disk cache, None when it has none."""
+    cache = getattr(dispatcher, "_cache", None)
+    return cache if isinstance(cache, FunctionCache) else None
+
+
+def _cache_index(dispatcher) -> dict:
+    """The keys of ``dispatcher``'s on-disk cache index (empty without one, or on any error)."""
+    cache = disk_cache(dispatcher)
+    if cache is None:
+        return {}
+    try:
+        return cache._cache_file._load_index()
+    except Exception:      # a numba without this layout: as if nothing were cached
+        return {}
+
+
 def has_current_entry(dispatcher) -> bool:
     """True when ``dispatcher``'s on-disk cache holds any specialisation of the present sources.
 
@@ -101,13 +118,8 @@ def has_current_entry(dispatcher) -> bool:
     on any error. Tells a cold start (nothing compiled for these sources) before
     the argument types of the first call are known.
     """
-    cache = getattr(dispatcher, "_cache", None)
-    if not isinstance(cache, FunctionCache):
-        return False
-    try:
-        return any(key[-1] == KERNEL_SOURCE_HASH for key in cache._cache_file._load_index())
-    except Exception:      # a numba without this layout: as if cold
-        return False
+    return any(isinstance(key, tuple) and key and key[-1] == KERNEL_SOURCE_HASH
+               for key in _cache_index(dispatcher))
 
 
 def is_cached(dispatcher, arg_types) -> bool:
@@ -116,11 +128,11 @@ def is_cached(dispatcher, arg_types) -> bool:
     Reads the cache index only (what ``dispatcher.compile`` would look up
     first); False for a dispatcher without an on-disk cache or on any error.
     """
-    cache = getattr(dispatcher, "_cache", None)
-    if not isinstance(cache, FunctionCache):
+    cache = disk_cache(dispatcher)
+    if cache is None:
         return False
     try:
         key = cache._index_key(tuple(arg_types), dispatcher.targetctx.codegen())
-        return key in cache._cache_file._load_index()
     except Exception:      # a numba without this layout: compile as usual
         return False
+    return key in _cache_index(dispatcher)

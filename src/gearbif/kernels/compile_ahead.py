@@ -42,7 +42,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from .caching import has_current_entry, is_cached
+from .caching import disk_cache, has_current_entry, is_cached
 
 #: Environment switch: ``0`` turns compiling ahead off (for this process and its children).
 ENV_SWITCH = "GEARBIF_COMPILE_AHEAD"
@@ -108,10 +108,8 @@ def job_payload(dispatcher, arg_types: tuple) -> bytes | None:
     never reach this process), is not reachable by module and name from a fresh
     interpreter, or its argument types do not pickle.
     """
-    from numba.core.caching import FunctionCache
-
     where = _reachable(dispatcher)
-    if where is None or not isinstance(getattr(dispatcher, "_cache", None), FunctionCache):
+    if where is None or disk_cache(dispatcher) is None:
         return None
     try:
         return pickle.dumps((*where, tuple(arg_types)), protocol=-1)
