@@ -44,7 +44,7 @@ def since(c0):
     return c - c0[0], w - c0[1]
 
 
-ALL = ("dp5", "dop853", "Radau", "LSODA", "odeint", "nb-lsoda", "nb-dop853")
+ALL = ("dp5", "dop853", "transition", "Radau", "LSODA", "odeint", "nb-lsoda", "nb-dop853")
 
 
 def have_numbalsoda() -> bool:
@@ -168,6 +168,21 @@ def _kernel(method):
 _dp5 = _kernel("dp5")
 
 
+def _transition(prob, y0, tau0, tau1, rtol):
+    """gearbif's transition-matrix path: a fresh flow each run (its tables are in the time)."""
+    from gearbif.integrate.transition import TransitionFlow, grid_points, table_rtol_for
+
+    t = clock()
+    flow = TransitionFlow(prob.model, prob.args, grid_points(prob.f_hz),
+                          table_rtol=table_rtol_for(rtol))
+    fl = flow.run(y0, tau0, tau1, rtol=rtol, atol=prob.atol(rtol), max_events=0)
+    sec, wall = since(t)
+    c = fl.counters
+    return fl.y_end, sec, {"wall": wall, "ok": fl.ok, "nfev": int(c[0]), "steps": int(c[2]),
+                           "rejected": int(c[3]), "events": int(c[4]),
+                           **flow.stats.counters(flow.grid)}
+
+
 def _solve_ivp(method):
     def runner(prob, y0, tau0, tau1, rtol):
         from scipy.integrate import solve_ivp
@@ -212,7 +227,7 @@ def _numbalsoda(kind):
     return runner
 
 
-RUNNERS = {"dp5": _dp5, "dop853": _kernel("dop853"), "Radau": _solve_ivp("Radau"), "LSODA": _solve_ivp("LSODA"),
+RUNNERS = {"dp5": _dp5, "dop853": _kernel("dop853"), "transition": _transition, "Radau": _solve_ivp("Radau"), "LSODA": _solve_ivp("LSODA"),
            "odeint": _odeint, "nb-lsoda": _numbalsoda("lsoda"), "nb-dop853": _numbalsoda("dop853")}
 
 

@@ -30,7 +30,7 @@ TORQUE_HELP = "sun torque [N m], >= 0 (default: the case's load.sun_torque)"
 RTOL_HELP = "relative tolerance of the integrator, dimensionless (default %(default)g)"
 WORKERS_HELP = ("processes computing at once (default: the cores available; 1: in this process, "
                 "no worker processes)")
-METHODS = ("dop853", "dp5", "Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
+METHODS = ("dop853", "dp5", "transition", "Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
 
 
 def add_integration_options(parser: argparse.ArgumentParser, transient: int, periods: int,
@@ -63,7 +63,9 @@ def add_integration_options(parser: argparse.ArgumentParser, transient: int, per
                              "(default %(default)s); a run that reaches it fails (exit status 3)")
     parser.add_argument("--method", default="dop853", choices=METHODS, metavar="METHOD",
                         help="integrator: dop853 (default) or dp5 (numba, located contact "
-                             f"events) or a scipy method ({', '.join(METHODS[2:])})")
+                             "events), transition (transition matrices over a grid of the "
+                             "mesh period, dop853 across contact changes: long runs) or a "
+                             f"scipy method ({', '.join(METHODS[3:])})")
     parser.add_argument("--coordinate", default="sun.u", metavar="NAME",
                         help="recorded coordinate (default %(default)s = sun rotation x base "
                              "radius [m]; e.g. planet1.u, sun.x [m], sun.theta [rad], "
@@ -174,6 +176,11 @@ def _report(s: dict) -> str:
     c = s["counters"]
     lines.append(f"cost: {c.get('steps', 0)} steps, {c.get('rhs_evaluations', 0)} rhs evaluations, "
                  f"{c.get('seconds', 0.0):.2f} s")
+    if "grid_steps" in c:
+        lines.append(f"  transition matrices: {c['grid_points_per_period']} grid points per period, "
+                     f"{c['grid_steps']} grid steps, {c['fallback_intervals']} sub-intervals "
+                     f"integrated across contact changes (the steps above), "
+                     f"{c['table_entries']} table entries in {c['table_seconds']:.2f} s")
     return "\n".join(lines)
 
 

@@ -109,7 +109,12 @@ class SimulationOptions:
     method : str
         ``"dop853"`` (numba Dormand-Prince 8(5,3), default: 3-4x fewer
         evaluations than dp5 on the paper's full model at rtol <= 1e-8),
-        ``"dp5"`` (numba Dormand-Prince 5(4)), both with located contact events, or a
+        ``"dp5"`` (numba Dormand-Prince 5(4)), both with located contact events;
+        ``"transition"`` (full models: transition matrices of each contact state
+        over a grid of the mesh period, exact for the stiff bearing and ring
+        modes, with dop853 at ``rtol`` over every sub-interval where the contact
+        state may change, :mod:`gearbif.integrate.transition`; for long runs:
+        its tables cost about as much as 100-200 periods of dop853); or a
         scipy ``solve_ivp`` method name (``"Radau"``, ``"LSODA"``, ``"RK45"``,
         ``"DOP853"``, ``"BDF"``) as a cross-check.
     max_steps : int

@@ -16,6 +16,9 @@ from .result import CONTACT_NAMES, ContactEvent, SimulationOptions, SimulationRe
 
 SCIPY_METHODS = ("Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23")
 
+#: the transition-matrix path (:mod:`gearbif.integrate.transition`)
+TRANSITION_METHOD = "transition"
+
 
 def as_model(case_or_model) -> GearModel:
     """Accept a Case, a built GearModel or a case name/path."""
@@ -107,26 +110,39 @@ def simulate(case, mesh_frequency_hz: float, *, torque: float | None = None,
     wall = time.perf_counter()
     if opts.method in KERNEL_METHODS:
         run = _run_kernel(model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts)
+    elif opts.method == TRANSITION_METHOD:
+        from .transition import simulation_flow
+
+        flow = simulation_flow(model, mesh_frequency_hz, args, opts.rtol, spp)
+        run = _run_kernel(model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts,
+                          segment=flow.run)
+        run.counters.update(flow.stats.counters(flow.grid))
     elif opts.method in SCIPY_METHODS:
         from .scipy_path import run_scipy
 
         run = run_scipy(model, args, y0, P0, P1, tau_out, opts.rtol, atol, opts.method)
     else:
         raise CaseError(f"options.method: unknown method '{opts.method}' "
-                        f"(one of {', '.join(KERNEL_METHODS + SCIPY_METHODS)})")
+                        f"(one of {', '.join(KERNEL_METHODS + (TRANSITION_METHOD,) + SCIPY_METHODS)})")
     run.counters["seconds"] = time.perf_counter() - wall
     return _make_result(model, mesh_frequency_hz, T, opts, tau_out, run, args)
 
 
-def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts) -> RawRun:
-    """Transient then recorded part on the numba kernel ``opts.method`` (dp5 or dop853)."""
+def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts, segment=None) -> RawRun:
+    """Transient then recorded part on the numba kernel ``opts.method`` (dp5 or dop853).
+
+    ``segment(y0, tau0, tau1, **options)`` integrates one part (default: :func:`gear_flow`
+    with ``opts.method``; the transition path passes its flow's ``run``).
+    """
+    if segment is None:
+        def segment(y, tau0, tau1, **kw):
+            return gear_flow(model, args, y, tau0, tau1, method=opts.method, **kw)
     cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
     mode = None
     y = y0
     if P0 > 0:
-        tr = gear_flow(model, args, y, 0.0, float(P0), rtol=rtol, atol=atol,
-                       max_steps=opts.max_steps, max_events=0, counters=cnt,
-                       method=opts.method)
+        tr = segment(y, 0.0, float(P0), rtol=rtol, atol=atol, max_steps=opts.max_steps,
+                     max_events=0, counters=cnt)
         if not tr.ok:
             return RawRun(np.empty((tau_out.size, 2 * model.n)),
                           np.empty((tau_out.size, model.n_mesh), dtype=np.int64),
@@ -134,9 +150,8 @@ def _run_kernel(model, args, y0, P0, P1, tau_out, rtol, atol, opts) -> RawRun:
                           tr.y_end, tr.mode_end, False, tr.message, float(tr.tau_end), _counters(cnt))
         y, mode = tr.y_end, tr.mode_end
     steps_left = opts.max_steps - int(cnt[rk.C_NSTEP])   # max_steps bounds the whole run
-    rec = gear_flow(model, args, y, float(P0), float(P1), rtol=rtol, atol=atol, mode0=mode,
-                    tau_out=tau_out, max_steps=steps_left, max_events=opts.max_events,
-                    counters=cnt, method=opts.method)
+    rec = segment(y, float(P0), float(P1), rtol=rtol, atol=atol, mode0=mode, tau_out=tau_out,
+                  max_steps=steps_left, max_events=opts.max_events, counters=cnt)
     return RawRun(rec.y_out, rec.mode_out, (rec.event_tau, rec.event_index, rec.event_sign),
                   rec.y_end, rec.mode_end, bool(rec.ok), rec.message, float(rec.tau_end),
                   _counters(cnt))
