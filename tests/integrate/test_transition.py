@@ -13,6 +13,9 @@ affine map y -> Phi_j y + p_j. The tests check
   ones with a margin;
 * samples off the grid and a span that starts and ends between grid points;
 * a grid four times coarser than the default still finds every event;
+* just past the contact-loss onset (the continuation's grazing point), contact
+  lost for 0.43-2.4 us, less than one sub-interval, is found every time: the
+  same events as DOP853's, on the default grid and on one four times coarser;
 * the refusals: condensed models, bad frequencies, bad grids.
 """
 
@@ -166,3 +169,49 @@ def test_refusals(trans):
     condensed = as_model(load_case(TRANS).with_(condense_above_hz=1e5))
     with pytest.raises(CaseError, match="options.method"):
         simulate(condensed, 2100.0, transient_periods=1, periods=1, method="transition")
+
+
+@pytest.fixture(scope="module")
+def past_grazing(trans):
+    """Orbits just past the translational case's contact-loss onset (near 2025.3 Hz).
+
+    The continuation locates the grazing point; shooting from the branch point after it
+    gives the orbits at f_g + df, whose ring-planet contact is lost once per period for
+    less than one grid sub-interval (measured 2.4 us at df = 0.03 Hz and 0.43 us at
+    df = 0.001 Hz, against 3.95 us sub-intervals).
+    """
+    from gearbif.bifurcation import continue_orbits
+    from gearbif.periodic import gear_periodic_orbit
+
+    model = trans[0]
+    br = continue_orbits(model, 2000.0, 2100.0)
+    f_g = next(sp.mesh_frequency_hz for sp in br.special_points if sp.kind == "grazing")
+    fs = np.asarray(br.mesh_frequency_hz)
+    after = int(np.flatnonzero(fs > f_g)[0])
+    start = np.asarray(br.states)[after]
+    orbits = []
+    for df in (0.03, 0.001):
+        orb = gear_periodic_orbit(model, f_g + df, initial=start)
+        assert orb.status == "converged"
+        orbits.append((f_g + df, np.asarray(orb.x0)))
+    return model, orbits
+
+
+@pytest.mark.parametrize("grid", [None, 32])
+def test_contact_lost_for_a_fraction_of_a_subinterval_is_found(past_grazing, grid):
+    model, orbits = past_grazing
+    for f, y0 in orbits:
+        args = model.args(f, model.case.sun_torque)
+        G = grid or grid_points(f)
+        ref = _ref(model, args, y0, 0.0, 3.0)
+        assert ref.event_tau.size == 18           # 3 ring-planet meshes, lost and regained
+        # every loss is shorter than a sub-interval (a pair of events per mesh and period)
+        t = ref.event_tau.reshape(3, 2, 3)        # period, loss/regain, planet
+        assert np.all((t[:, 1] - t[:, 0]) < 1.0 / G)
+        flow = TransitionFlow(model, args, G, table_rtol=1e-11)
+        r = flow.run(y0, 0.0, 3.0, rtol=1e-9, atol=default_atol(model, 1e-9))
+        assert np.array_equal(r.event_index, ref.event_index)
+        assert np.array_equal(r.event_sign, ref.event_sign)
+        # measured at most 1.8e-11 mesh cycles, end states 3.8e-13
+        assert np.abs(r.event_tau - ref.event_tau).max() < 2e-9
+        assert _rel(r.y_end, ref.y_end, model.n) < 5e-11
