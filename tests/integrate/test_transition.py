@@ -215,3 +215,23 @@ def test_contact_lost_for_a_fraction_of_a_subinterval_is_found(past_grazing, gri
         # measured at most 1.8e-11 mesh cycles, end states 3.8e-13
         assert np.abs(r.event_tau - ref.event_tau).max() < 2e-9
         assert _rel(r.y_end, ref.y_end, model.n) < 5e-11
+
+
+def test_event_log_overflow_stops_where_the_integrator_does(trans):
+    from gearbif.kernels import codes
+
+    model, f, args = trans
+    y0 = model.equilibrium_state(None)
+    kw = dict(rtol=1e-9, atol=default_atol(model, 1e-9), max_events=5)
+    ref = gear_flow(model, args, y0, 0.0, 20.0, **kw)
+    r = TransitionFlow(model, args, grid_points(f), table_rtol=1e-11).run(y0, 0.0, 20.0, **kw)
+    assert ref.status == r.status == codes.STATUS_EVENT_OVERFLOW
+    assert r.event_tau.size == 5 and np.array_equal(r.event_index, ref.event_index)
+    # both stop at the sixth event (measured 1e-14 apart)
+    assert abs(r.tau_end - ref.tau_end) < 2e-9
+    # no log, no overflow
+    quiet = TransitionFlow(model, args, grid_points(f)).run(y0, 0.0, 20.0, rtol=1e-9,
+                                                            atol=kw["atol"], max_events=0)
+    assert quiet.ok and quiet.event_tau.size == 0 and quiet.tau_end == 20.0
+    with pytest.raises(ValueError, match="tau1"):
+        TransitionFlow(model, args, 64).run(y0, 2.0, 1.0, rtol=1e-9, atol=kw["atol"])

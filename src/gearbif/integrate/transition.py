@@ -212,6 +212,8 @@ class TransitionFlow:
         the grid's steps are in :attr:`stats`.
         """
         model, args, G = self.model, self.args, self.grid
+        if not (math.isfinite(tau0) and math.isfinite(tau1) and tau1 >= tau0):
+            raise ValueError(f"tau1: must be finite and not before tau0 = {tau0}, got {tau1}")
         y = np.ascontiguousarray(y0, dtype=float).copy()
         n2 = y.shape[0]
         mode = (initial_mode(model, args, tau0, y) if mode0 is None
@@ -222,7 +224,6 @@ class TransitionFlow:
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64) if counters is None else counters
         pos = tau_out * G
         y_bound = divergence_bound(model)
-        events = ([], [], [])
         i_out = int(np.searchsorted(tau_out, tau0 - 1e-12, side="left"))   # earlier ones: NaN
         status = rk.STATUS_OK
         tau = float(tau0)
@@ -233,8 +234,10 @@ class TransitionFlow:
         nev = 2 * model.n_mesh
         ev_dir = np.zeros(nev, dtype=np.int64)
         ev_term = np.zeros(nev, dtype=np.bool_)
-        cap = 64
-        ev_t, ev_i, ev_s = np.empty(cap), np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+        every_terminal = np.ones(nev, dtype=np.bool_)
+        ev_t = np.empty(max(max_events, 1))
+        ev_i = np.empty(max(max_events, 1), dtype=np.int64)
+        ev_s = np.empty(max(max_events, 1), dtype=np.int64)
         ctrl = step_control("dop853", rtol, atol, n2, y_bound=y_bound)
         no_v = np.empty((n2, 0))
         n_logged = 0
@@ -253,21 +256,21 @@ class TransitionFlow:
             t_s = tau_out[k0:k1]
             ys = np.empty((t_s.shape[0], n2))
             ms = np.empty((t_s.shape[0], model.n_mesh), dtype=np.int64)
-            cap_left = min(cap, max_events - n_logged)
+            # the event log: what is left of max_events (0: nothing logged, no overflow);
+            # a full log stops at the next event, as gear_flow's does (every event terminal)
+            full = 0 < max_events <= n_logged
+            a, b = (0, 1) if full else (n_logged, max_events)
             t_end, y_end, st, n_log = integrate_gear(
                 args, float(t_a), float(t_b), y, mode, no_v, ctrl, t_s, ys, ms, ev_dir,
-                ev_term, ev_t[:max(cap_left, 0)], ev_i[:max(cap_left, 0)],
-                ev_s[:max(cap_left, 0)], cnt)
+                every_terminal if full else ev_term, ev_t[a:b], ev_i[a:b], ev_s[a:b], cnt)
+            if full and st == rk.STATUS_TERMINAL_EVENT:
+                st, n_log = rk.STATUS_EVENT_OVERFLOW, 0
             self.stats.fallback_intervals += 1
             if k1 > k0:
                 y_out[k0:k1] = ys
                 mode_out[k0:k1] = ms
                 i_out = k1
-            if n_log:
-                events[0].append(ev_t[:n_log].copy())
-                events[1].append(ev_i[:n_log].copy())
-                events[2].append(ev_s[:n_log].copy())
-                n_logged += n_log
+            n_logged += n_log
             y, status, tau = y_end, st, t_end
             return st >= 0
 
@@ -306,10 +309,8 @@ class TransitionFlow:
                 else:
                     tau = float(tau1)
         self.stats.fallback_steps += int(cnt[rk.C_NSTEP]) - steps0
-        ev = [np.concatenate(e) if e else np.empty(0, dtype=float if i == 0 else np.int64)
-              for i, e in enumerate(events)]
-        return FlowResult(tau, y, mode, None, y_out, mode_out, ev[0], ev[1].astype(np.int64),
-                          ev[2].astype(np.int64), status, cnt)
+        return FlowResult(tau, y, mode, None, y_out, mode_out, ev_t[:n_logged].copy(),
+                          ev_i[:n_logged].copy(), ev_s[:n_logged].copy(), status, cnt)
 
 
 def table_rtol_for(rtol: float) -> float:
