@@ -241,11 +241,12 @@ class TransitionFlow:
         ctrl = step_control("dop853", rtol, atol, n2, y_bound=y_bound)
         no_v = np.empty((n2, 0))
         n_logged = 0
+        h_last = 0.0
 
         def integrate(t_a, t_b, last=False):
             """DOP853 with located events over [t_a, t_b]: the samples from i_out up to t_b
             (excluded unless it ends the run: the walk takes those on grid points)."""
-            nonlocal y, i_out, status, tau, n_logged, ctrl   # mode: changed in place
+            nonlocal y, i_out, status, tau, n_logged, ctrl, h_last   # mode: changed in place
             k0 = i_out
             k1 = (np.searchsorted(tau_out, t_b + 1e-12, side="right") if last
                   else np.searchsorted(tau_out, t_b - 1e-9 / G, side="left"))
@@ -253,6 +254,10 @@ class TransitionFlow:
             left = max_steps - (int(cnt[rk.C_NSTEP]) - steps0)
             if left < ctrl.max_steps:
                 ctrl = ctrl._replace(max_steps=np.int64(max(left, 0)))
+            # start at the last sub-interval's mean step, not from the automatic guess
+            # (1 % of the state's time scale, then a factor 6 per step at most)
+            run_ctrl = ctrl._replace(h0=h_last) if h_last > 0.0 else ctrl
+            steps_before = int(cnt[rk.C_NSTEP])
             t_s = tau_out[k0:k1]
             ys = np.empty((t_s.shape[0], n2))
             ms = np.empty((t_s.shape[0], model.n_mesh), dtype=np.int64)
@@ -261,11 +266,12 @@ class TransitionFlow:
             full = 0 < max_events <= n_logged
             a, b = (0, 1) if full else (n_logged, max_events)
             t_end, y_end, st, n_log = integrate_gear(
-                args, float(t_a), float(t_b), y, mode, no_v, ctrl, t_s, ys, ms, ev_dir,
+                args, float(t_a), float(t_b), y, mode, no_v, run_ctrl, t_s, ys, ms, ev_dir,
                 every_terminal if full else ev_term, ev_t[a:b], ev_i[a:b], ev_s[a:b], cnt)
             if full and st == rk.STATUS_TERMINAL_EVENT:
                 st, n_log = rk.STATUS_EVENT_OVERFLOW, 0
             self.stats.fallback_intervals += 1
+            h_last = (t_end - t_a) / max(int(cnt[rk.C_NSTEP]) - steps_before, 1)
             if k1 > k0:
                 y_out[k0:k1] = ys
                 mode_out[k0:k1] = ms
