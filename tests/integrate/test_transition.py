@@ -235,3 +235,25 @@ def test_event_log_overflow_stops_where_the_integrator_does(trans):
     assert quiet.ok and quiet.event_tau.size == 0 and quiet.tau_end == 20.0
     with pytest.raises(ValueError, match="tau1"):
         TransitionFlow(model, args, 64).run(y0, 2.0, 1.0, rtol=1e-9, atol=kw["atol"])
+
+
+def test_transmission_error_moves_the_event_functions_in_time():
+    """With a static transmission error the contact functions depend on tau as well:
+    the screen's rates carry d/dtau, and the events are still DOP853's."""
+    import dataclasses
+
+    c = load_case(TRANS)
+    sp = dataclasses.replace(c.sun_planet, error_cos=(2e-6, 5e-7), error_sin=(1e-6, 0.0))
+    rp = dataclasses.replace(c.ring_planet, error_cos=(1.5e-6,), error_sin=(-1e-6,))
+    case = c.with_(sun_planet=sp, ring_planet=rp)
+    kw = dict(transient_periods=60, periods=10, rtol=1e-9)
+    a = simulate(case, 2100.0, **kw)
+    b = simulate(case, 2100.0, method="transition", **kw)
+    assert as_model(case).args(2100.0, c.sun_torque)[0].ec.shape[1] == 2
+    assert len(a.events) == len(b.events) > 0
+    assert [(e.mesh, e.before, e.after) for e in a.events] == \
+        [(e.mesh, e.before, e.after) for e in b.events]
+    # measured: event times 2.8e-11 mesh cycles apart, RMS 1.5e-13 relative, samples 5.9e-13
+    assert max(abs(x.time - y.time) for x, y in zip(a.events, b.events)) * 2100.0 < 2e-9
+    assert abs(b.rms() - a.rms()) < 1e-10 * a.rms()
+    assert np.abs(a.q - b.q).max() < 2e-10 * np.abs(a.q).max()
