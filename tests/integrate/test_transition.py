@@ -63,10 +63,12 @@ def test_table_entry_is_the_flow_map_and_its_jacobian(trans):
     scale = static_deflection(model)
     y0 = 0.05 * scale * np.random.default_rng(7).standard_normal(2 * model.n)
     mode = np.ones(model.n_mesh, dtype=np.int64)
-    tab = flow.table(mode)
+    s = flow.state_index(mode)
     j = 17
-    flow.fill(tab, j)
-    assert tab.built[j] and tab.built.sum() == 1
+    flow.fill(s, j)
+    assert flow.built[s, j] and flow.built[s].sum() == 1
+    assert flow.state_index(mode) == s
+    Phi, p = flow.Phi[s, j], flow.p[s, j]
     t0, t1 = j / G, (j + 1) / G
 
     def phi(y):
@@ -76,14 +78,14 @@ def test_table_entry_is_the_flow_map_and_its_jacobian(trans):
         return fl.y_end
 
     # the affine map at a state in full contact (kernel coordinates: about the static state)
-    assert _rel(tab.Phi[j] @ y0 + tab.p[j], phi(y0), model.n) < 1e-10
+    assert _rel(Phi @ y0 + p, phi(y0), model.n) < 1e-10
     # Phi against central differences, column by column (exact for an affine flow)
     n2 = 2 * model.n
     for k in (0, 5, 8, model.n + 2, model.n + 5, n2 - 1):
         e = np.zeros(n2)
         e[k] = 1e-2 * scale
         col = (phi(y0 + e) - phi(y0 - e)) / (2 * e[k])
-        err = np.abs(col - tab.Phi[j][:, k]).max() / max(np.abs(tab.Phi[j][:, k]).max(), 1e-300)
+        err = np.abs(col - Phi[:, k]).max() / max(np.abs(Phi[:, k]).max(), 1e-300)
         assert err < 1e-6, (k, err)
 
 

@@ -12,7 +12,9 @@ with :math:`\\Phi_j, p_j` the same in every period. :class:`TransitionFlow`
 computes them once per contact state the run visits (DOP853 at
 ``table_rtol`` with the monodromy columns under step-size control: exact to
 that accuracy, far tighter than the run's) and then advances the state by one
-matrix-vector product per sub-interval (:func:`gearbif.kernels.transition.walk_grid`).
+matrix-vector product per sub-interval (:func:`gearbif.kernels.transition.transition_run`,
+one compiled loop that also calls the integrator where it must; it comes back
+here only to have a table entry computed).
 The stiff bearing and ring modes (183 kHz in the paper's full model) cost
 nothing there: the products are exact for them.
 
@@ -28,7 +30,8 @@ accuracy of the run is the integrator's at its tolerance near the events and
 the tables' elsewhere.
 
 Samples on grid points (``samples_per_period`` dividing the grid) are the
-state there.
+state there. Each integrated sub-interval starts at the previous one's mean
+step instead of the integrator's automatic first step.
 """
 
 from __future__ import annotations
@@ -41,8 +44,8 @@ import numpy as np
 
 from ..kernels import codes as rk
 from ..kernels.codes import step_control
-from ..kernels.gear_integrate import integrate_gear
-from ..kernels.transition import WALK_DIVERGED, WALK_DONE, WALK_NO_TABLE, walk_grid
+from ..kernels.gear_integrate import integrate_gear, transition_run_gear
+from ..kernels.transition import RUN_NEW_STATE, RUN_NO_TABLE
 from .flow import FlowResult, default_atol, divergence_bound, initial_mode
 
 #: default tolerance of the transition tables (DOP853 with the matrix columns controlled)
@@ -71,20 +74,6 @@ def grid_points(mesh_frequency_hz: float, samples_per_period: int = 1,
     spp = max(int(samples_per_period), 1)
     need = max(MIN_GRID, math.ceil(1.0 / (mesh_frequency_hz * max_subinterval_s)))
     return spp * math.ceil(need / spp)
-
-
-class TransitionTable:
-    """Transition matrices and rest responses of one contact state over one mesh period.
-
-    Entries are computed when a run first needs them (``built``): a contact
-    state the run passes through near its events needs only those phases.
-    """
-
-    def __init__(self, mode: tuple, grid: int, n2: int):
-        self.mode = mode
-        self.Phi = np.empty((grid, n2, n2))
-        self.p = np.empty((grid, n2))
-        self.built = np.zeros(grid, dtype=np.bool_)
 
 
 @dataclass
@@ -119,6 +108,11 @@ _NO_T = np.empty(0)
 class TransitionFlow:
     """Runs of one gear model at one operating point on transition matrices.
 
+    The tables of the contact states met so far are rows of ``Phi`` (S, G, n2,
+    n2), ``p`` (S, G, n2) and ``built`` (S, G), state s being ``keys[s]``;
+    entries are computed when a run first needs them, so a contact state the
+    run passes through near its events costs only those phases.
+
     Parameters
     ----------
     model : GearModel
@@ -140,7 +134,6 @@ class TransitionFlow:
     table_rtol: float = TABLE_RTOL
     max_table_bytes: int = MAX_TABLE_BYTES
     stats: TransitionStats = field(default_factory=TransitionStats)
-    _tables: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         if getattr(self.model, "condensation", None) is not None:
@@ -159,29 +152,52 @@ class TransitionFlow:
         self._no_mode = np.empty((0, self.model.n_mesh), dtype=np.int64)
         self._cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64)
         self._h_table = 0.0
+        self.n_keys = 0
+        self._next_evicted = 0
+        self._allocate(min(2, self.max_tables))
+
+    def _allocate(self, capacity: int) -> None:
+        G, n2, nm = self.grid, 2 * self.model.n, self.model.n_mesh
+        old = None if self.n_keys == 0 else (self.Phi, self.p, self.built, self.keys)
+        self.Phi = np.empty((capacity, G, n2, n2))
+        self.p = np.empty((capacity, G, n2))
+        self.built = np.zeros((capacity, G), dtype=np.bool_)
+        self.keys = np.zeros((capacity, nm), dtype=np.int64)
+        if old is not None:
+            k = self.n_keys
+            self.Phi[:k], self.p[:k], self.built[:k], self.keys[:k] = (a[:k] for a in old)
 
     # -- tables -------------------------------------------------------------------
-    def table(self, mode) -> TransitionTable:
-        """The table of contact state ``mode`` (entries built on demand by :meth:`fill`)."""
-        key = tuple(int(m) for m in mode)
-        tab = self._tables.get(key)
-        if tab is None:
-            if len(self._tables) >= self.max_tables:
-                self._tables.pop(next(iter(self._tables)))
-            tab = TransitionTable(key, self.grid, 2 * self.model.n)
-            self._tables[key] = tab
-            self.stats.tables += 1
-        return tab
+    def state_index(self, mode) -> int:
+        """Row of contact state ``mode`` in the tables (a new, empty row on first use)."""
+        mode = np.asarray(mode, dtype=np.int64)
+        hit = np.flatnonzero((self.keys[:self.n_keys] == mode).all(axis=1))
+        if hit.size:
+            return int(hit[0])
+        if self.n_keys < self.keys.shape[0]:
+            s = self.n_keys
+            self.n_keys += 1
+        elif self.keys.shape[0] < self.max_tables:
+            self._allocate(min(2 * self.keys.shape[0], self.max_tables))
+            s = self.n_keys
+            self.n_keys += 1
+        else:                        # memory full: the oldest state's row is reused
+            s = self._next_evicted
+            self._next_evicted = (s + 1) % self.keys.shape[0]
+        self.keys[s] = mode
+        self.built[s] = False
+        self.stats.tables += 1
+        return s
 
-    def fill(self, tab: TransitionTable, j: int) -> None:
-        """Compute entry j of a table: V' = J V, V = I and y' = f(y), y = 0 over sub-interval j."""
+    def fill(self, s: int, j: int) -> None:
+        """Entry (s, j): V' = J V, V = I and y' = f(y), y = 0 over sub-interval j in state s."""
         G = self.grid
-        n2 = tab.p.shape[1]
+        n2 = self.p.shape[2]
         wall = time.perf_counter()
         cnt = self._cnt
         steps0 = int(cnt[rk.C_NSTEP])
         V = np.eye(n2)
-        mode = np.array(tab.mode, dtype=np.int64)
+        mode = self.keys[s].copy()
         ctrl = self._ctrl
         if self._h_table > 0.0:
             ctrl = ctrl._replace(h0=self._h_table)
@@ -189,11 +205,11 @@ class TransitionFlow:
             self.args, j / G, (j + 1) / G, np.zeros(n2), mode, V, ctrl, _NO_T, self._no_y,
             self._no_mode, _NO_INT, _NO_BOOL, _NO_T, _NO_INT, _NO_INT, cnt)
         if status < 0:
-            raise RuntimeError(f"transition table of contact state {tab.mode}: sub-interval {j} "
-                               f"failed with kernel status {status}")
-        tab.Phi[j] = V
-        tab.p[j] = y_end
-        tab.built[j] = True
+            raise RuntimeError(f"transition table of contact state {tuple(self.keys[s])}: "
+                               f"sub-interval {j} failed with kernel status {status}")
+        self.Phi[s, j] = V
+        self.p[s, j] = y_end
+        self.built[s, j] = True
         steps = int(cnt[rk.C_NSTEP]) - steps0
         # the next entry starts at this one's mean step: no step-size search from scratch
         self._h_table = 1.0 / (G * max(steps, 1))
@@ -207,9 +223,10 @@ class TransitionFlow:
             counters=None) -> FlowResult:
         """Integrate from tau0 to tau1 (mesh cycles): :func:`gear_flow`'s result, same meaning.
 
-        ``rtol, atol`` are the integrator's near contact changes. ``counters``
-        accumulates the integrator's counters (its steps, evaluations and events);
-        the grid's steps are in :attr:`stats`.
+        ``rtol, atol`` are the integrator's where the contact state may change;
+        ``max_steps`` bounds its steps. ``counters`` accumulates the
+        integrator's counters (its steps, evaluations and events); the grid's
+        steps and the tables' cost are in :attr:`stats`.
         """
         model, args, G = self.model, self.args, self.grid
         if not (math.isfinite(tau0) and math.isfinite(tau1) and tau1 >= tau0):
@@ -222,101 +239,35 @@ class TransitionFlow:
         y_out = np.full((tau_out.shape[0], n2), np.nan)
         mode_out = np.full((tau_out.shape[0], model.n_mesh), 2, dtype=np.int64)
         cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64) if counters is None else counters
-        pos = tau_out * G
-        y_bound = divergence_bound(model)
         i_out = int(np.searchsorted(tau_out, tau0 - 1e-12, side="left"))   # earlier ones: NaN
-        status = rk.STATUS_OK
-        tau = float(tau0)
-        j = math.ceil(tau0 * G - 1e-9)
-        j_end = math.floor(tau1 * G + 1e-9)
-        steps0 = int(cnt[rk.C_NSTEP])
-
         nev = 2 * model.n_mesh
-        ev_dir = np.zeros(nev, dtype=np.int64)
-        ev_term = np.zeros(nev, dtype=np.bool_)
         every_terminal = np.ones(nev, dtype=np.bool_)
-        ev_t = np.empty(max(max_events, 1))
-        ev_i = np.empty(max(max_events, 1), dtype=np.int64)
-        ev_s = np.empty(max(max_events, 1), dtype=np.int64)
-        ctrl = step_control("dop853", rtol, atol, n2, y_bound=y_bound)
-        no_v = np.empty((n2, 0))
-        n_logged = 0
-        h_last = 0.0
-
-        def integrate(t_a, t_b, last=False):
-            """DOP853 with located events over [t_a, t_b]: the samples from i_out up to t_b
-            (excluded unless it ends the run: the walk takes those on grid points)."""
-            nonlocal y, i_out, status, tau, n_logged, ctrl, h_last   # mode: changed in place
-            k0 = i_out
-            k1 = (np.searchsorted(tau_out, t_b + 1e-12, side="right") if last
-                  else np.searchsorted(tau_out, t_b - 1e-9 / G, side="left"))
-            k1 = max(k1, k0)
-            left = max_steps - (int(cnt[rk.C_NSTEP]) - steps0)
-            if left < ctrl.max_steps:
-                ctrl = ctrl._replace(max_steps=np.int64(max(left, 0)))
-            # start at the last sub-interval's mean step, not from the automatic guess
-            # (1 % of the state's time scale, then a factor 6 per step at most)
-            run_ctrl = ctrl._replace(h0=h_last) if h_last > 0.0 else ctrl
-            steps_before = int(cnt[rk.C_NSTEP])
-            t_s = tau_out[k0:k1]
-            ys = np.empty((t_s.shape[0], n2))
-            ms = np.empty((t_s.shape[0], model.n_mesh), dtype=np.int64)
-            # the event log: what is left of max_events (0: nothing logged, no overflow);
-            # a full log stops at the next event, as gear_flow's does (every event terminal)
-            full = 0 < max_events <= n_logged
-            a, b = (0, 1) if full else (n_logged, max_events)
-            t_end, y_end, st, n_log = integrate_gear(
-                args, float(t_a), float(t_b), y, mode, no_v, run_ctrl, t_s, ys, ms, ev_dir,
-                every_terminal if full else ev_term, ev_t[a:b], ev_i[a:b], ev_s[a:b], cnt)
-            if full and st == rk.STATUS_TERMINAL_EVENT:
-                st, n_log = rk.STATUS_EVENT_OVERFLOW, 0
-            self.stats.fallback_intervals += 1
-            h_last = (t_end - t_a) / max(int(cnt[rk.C_NSTEP]) - steps_before, 1)
-            if k1 > k0:
-                y_out[k0:k1] = ys
-                mode_out[k0:k1] = ms
-                i_out = k1
-            n_logged += n_log
-            y, status, tau = y_end, st, t_end
-            return st >= 0
-
-        if j > j_end:       # the whole span inside one sub-interval
-            integrate(tau, float(tau1), last=True)
-        else:
-            ok = True
-            if j / G > tau + 1e-12:
-                ok = integrate(tau, j / G)
-            while ok and j < j_end:
-                tab = self.table(mode)
-                j, i_out, reason, steps = walk_grid(tab.Phi, tab.p, tab.built, args, mode, y, j,
-                                                    j_end, G, pos, i_out, y_out, mode_out,
-                                                    y_bound)
-                self.stats.grid_steps += steps
-                tau = j / G
-                if reason == WALK_DONE:
-                    break
-                if reason == WALK_NO_TABLE:
-                    self.fill(tab, j % G)
-                    continue
-                if reason == WALK_DIVERGED:
-                    status = rk.STATUS_DIVERGED
-                    ok = False
-                    break
-                ok = integrate(j / G, (j + 1) / G)
-                j += 1
-            if ok and j == j_end:
-                # samples at the last grid point
-                while i_out < tau_out.shape[0] and pos[i_out] <= j_end + 1e-9:
-                    y_out[i_out] = y
-                    mode_out[i_out] = mode
-                    i_out += 1
-                if tau1 > j_end / G + 1e-12:
-                    integrate(j_end / G, float(tau1), last=True)
-                else:
-                    tau = float(tau1)
+        ev_log = (np.empty(max(max_events, 1)), np.empty(max(max_events, 1), dtype=np.int64),
+                  np.empty(max(max_events, 1), dtype=np.int64))
+        ctrl = step_control("dop853", rtol, atol, n2, y_bound=divergence_bound(model),
+                            max_steps=max_steps)
+        steps0 = int(cnt[rk.C_NSTEP])
+        stats = np.zeros(2, dtype=np.int64)
+        tau, n_logged, status = float(tau0), 0, rk.STATUS_OK
+        while True:
+            tau, i_out, n_logged, reason, status, h_last = transition_run_gear(
+                args, (self.Phi, self.p, self.built, self.keys, self.n_keys), y, mode, tau,
+                float(tau1), G, tau_out, i_out, y_out, mode_out, ctrl.y_bound, ctrl,
+                np.zeros(nev, dtype=np.int64), every_terminal, ev_log, n_logged, max_events,
+                cnt, steps0, stats)
+            if h_last > 0.0:
+                ctrl = ctrl._replace(h0=float(h_last))
+            if reason == RUN_NEW_STATE:
+                self.state_index(mode)
+            elif reason == RUN_NO_TABLE:
+                self.fill(self.state_index(mode), int(round(tau * G)) % G)
+            else:
+                break
+        self.stats.grid_steps += int(stats[0])
+        self.stats.fallback_intervals += int(stats[1])
         self.stats.fallback_steps += int(cnt[rk.C_NSTEP]) - steps0
-        return FlowResult(tau, y, mode, None, y_out, mode_out, ev_t[:n_logged].copy(),
-                          ev_i[:n_logged].copy(), ev_s[:n_logged].copy(), status, cnt)
+        return FlowResult(tau, y, mode, None, y_out, mode_out, ev_log[0][:n_logged].copy(),
+                          ev_log[1][:n_logged].copy(), ev_log[2][:n_logged].copy(), status, cnt)
 
 
 def table_rtol_for(rtol: float) -> float:

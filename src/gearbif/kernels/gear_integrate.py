@@ -39,6 +39,7 @@ from .gear_signatures import (INTEGRATE_RETURN, _benettin_types, _probe_values, 
                               pair_signatures, sample_kernel_types, system_signatures)
 from .pairs import PAIR_MODULES
 from .rk import integrate
+from .transition import transition_run
 
 
 class FunctionPointer(types.WrapperAddressProtocol):
@@ -410,3 +411,21 @@ def _benettin_tangent_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_
     if status >= 0 or done > 0:
         Q[:, 0] = z[n:]
     return t_end, status, done
+
+
+def transition_run_gear(args, tables, y, mode, tau, tau1, grid, t_out, i_out, y_out, mode_out,
+                        y_bound, ctrl, ev_direction, every_terminal, ev_log, n_logged,
+                        max_events, counters, steps0, stats):
+    """:func:`gearbif.kernels.transition.transition_run` with the gear's integrator as a pointer.
+
+    ``tables = (Phi, p, built, keys, n_keys)``; ``ev_log = (ev_t, ev_index, ev_sign)``.
+    The integrator is the plain flow's (no variational columns), compiled once
+    for both (:func:`_prepare`).
+    """
+    values = _probe_values(y, mode, ctrl, ev_direction, counters)
+    system, pair = _prepare(args, 0, ctrl.method, values)
+    integrator = _integrator_pointer(system, args, values, pair)
+    return transition_run(integrator, *system, args, *tables, y, mode, float(tau), float(tau1),
+                          int(grid), t_out, int(i_out), y_out, mode_out, float(y_bound), ctrl,
+                          ev_direction, every_terminal, *ev_log, int(n_logged), int(max_events),
+                          counters, int(steps0), stats, pair)
