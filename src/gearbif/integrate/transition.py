@@ -44,7 +44,7 @@ import numpy as np
 
 from ..kernels import codes as rk
 from ..kernels.codes import step_control
-from ..kernels.gear_integrate import integrate_gear, transition_run_gear
+from ..kernels.gear_integrate import integrate_gear, transition_pointers, transition_run_gear
 from ..kernels.transition import RUN_NEW_STATE, RUN_NO_TABLE
 from .flow import FlowResult, default_atol, divergence_bound, initial_mode
 
@@ -58,6 +58,9 @@ MAX_SUBINTERVAL_S = 4e-6
 
 #: fewest grid points per mesh period
 MIN_GRID = 32
+
+#: table entries built at once when a run needs one (that one and the next phases)
+FILL_AHEAD = 8
 
 #: memory for the tables of one flow [bytes] (2 MB per contact state for the
 #: paper's full model at 2100 Hz with 200 grid points)
@@ -248,19 +251,26 @@ class TransitionFlow:
                             max_steps=max_steps)
         steps0 = int(cnt[rk.C_NSTEP])
         stats = np.zeros(2, dtype=np.int64)
+        ev_dir = np.zeros(nev, dtype=np.int64)
+        pointers = transition_pointers(args, y, mode, ctrl, ev_dir, cnt)
         tau, n_logged, status = float(tau0), 0, rk.STATUS_OK
         while True:
             tau, i_out, n_logged, reason, status, h_last = transition_run_gear(
-                args, (self.Phi, self.p, self.built, self.keys, self.n_keys), y, mode, tau,
-                float(tau1), G, tau_out, i_out, y_out, mode_out, ctrl.y_bound, ctrl,
-                np.zeros(nev, dtype=np.int64), every_terminal, ev_log, n_logged, max_events,
-                cnt, steps0, stats)
+                pointers, args, (self.Phi, self.p, self.built, self.keys, self.n_keys), y, mode,
+                tau, float(tau1), G, tau_out, i_out, y_out, mode_out, ctrl.y_bound, ctrl,
+                ev_dir, every_terminal, ev_log, n_logged, max_events, cnt, steps0, stats)
             if h_last > 0.0:
                 ctrl = ctrl._replace(h0=float(h_last))
             if reason == RUN_NEW_STATE:
                 self.state_index(mode)
             elif reason == RUN_NO_TABLE:
-                self.fill(self.state_index(mode), int(round(tau * G)) % G)
+                # this entry and the next few of the state: a run that is in a contact
+                # state at one phase goes on to the next (a return here costs 0.1-0.3 ms)
+                s = self.state_index(mode)
+                j = int(round(tau * G))
+                for k in range(j, j + FILL_AHEAD):
+                    if not self.built[s, k % G]:
+                        self.fill(s, k % G)
             else:
                 break
         self.stats.grid_steps += int(stats[0])

@@ -413,18 +413,24 @@ def _benettin_tangent_gear(args, t0, transient, y0, mode, Q, chunk, n_chunks, n_
     return t_end, status, done
 
 
-def transition_run_gear(args, tables, y, mode, tau, tau1, grid, t_out, i_out, y_out, mode_out,
-                        y_bound, ctrl, ev_direction, every_terminal, ev_log, n_logged,
+def transition_pointers(args, y, mode, ctrl, ev_direction, counters):
+    """(integrator, gear callables, pair) for :func:`transition_run_gear`, prepared once per
+    argument types (the lookup alone types every argument: about 0.1 ms)."""
+    values = _probe_values(y, mode, ctrl, ev_direction, counters)
+    system, pair = _prepare(args, 0, ctrl.method, values)
+    return _integrator_pointer(system, args, values, pair), system, pair
+
+
+def transition_run_gear(pointers, args, tables, y, mode, tau, tau1, grid, t_out, i_out, y_out,
+                        mode_out, y_bound, ctrl, ev_direction, every_terminal, ev_log, n_logged,
                         max_events, counters, steps0, stats):
     """:func:`gearbif.kernels.transition.transition_run` with the gear's integrator as a pointer.
 
-    ``tables = (Phi, p, built, keys, n_keys)``; ``ev_log = (ev_t, ev_index, ev_sign)``.
-    The integrator is the plain flow's (no variational columns), compiled once
-    for both (:func:`_prepare`).
+    ``pointers`` from :func:`transition_pointers` (the plain flow's integrator,
+    compiled once for both, :func:`_prepare`); ``tables = (Phi, p, built, keys,
+    n_keys)``; ``ev_log = (ev_t, ev_index, ev_sign)``.
     """
-    values = _probe_values(y, mode, ctrl, ev_direction, counters)
-    system, pair = _prepare(args, 0, ctrl.method, values)
-    integrator = _integrator_pointer(system, args, values, pair)
+    integrator, system, pair = pointers
     return transition_run(integrator, *system, args, *tables, y, mode, float(tau), float(tau1),
                           int(grid), t_out, int(i_out), y_out, mode_out, float(y_bound), ctrl,
                           ev_direction, every_terminal, *ev_log, int(n_logged), int(max_events),
