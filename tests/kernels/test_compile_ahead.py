@@ -367,3 +367,22 @@ def test_at_exit_an_idle_helper_ends_and_an_unused_one_is_left_to_be_stopped(tmp
         unused.cancel()
         used.cancel()
     assert not unused.alive
+
+
+def test_the_transition_loop_compiled_ahead_is_the_one_called():
+    """``compile_while_waiting("transition")`` compiles the transition path's loop from the
+    integrator's declared pointer type; a run must then call that very specialisation."""
+    from gearbif.integrate.transition import TransitionFlow
+    from gearbif.kernels.transition import transition_run
+
+    model = build_model(load_case("masoumi2015-translational"))
+    args = model.args(2100.0, model.case.sun_torque)
+    y0 = model.equilibrium_state()
+    assert TransitionFlow(model, args, 64).run(y0, 0.0, 2.0, rtol=1e-8, atol=1e-12).ok
+    n = y0.size
+    values = gi._probe_values(y0, np.ones(model.n_mesh, dtype=np.int64),
+                              rk.step_control("dop853", 1e-8, 1e-12, n),
+                              np.zeros(2 * model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    declared = gi._transition_types(gi._ready_types(args, values))
+    assert [sig for sig in transition_run.overloads if sig[0] == declared[0]] == [declared]

@@ -215,7 +215,10 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.kernels.gear_integrate import compile_while_waiting
     from gearbif.model.gear_model import build_model
 
-    compile_while_waiting("mesh_quantities")  # the samples' forces; no Jacobian product, no Benettin kernel
+    if args.method == "transition":      # its loop, and the tables' Jacobian product
+        compile_while_waiting("mesh_quantities", "transition", "jacobian_product")
+    else:       # the samples' forces; no Jacobian product, no Benettin kernel
+        compile_while_waiting("mesh_quantities")
     f = positive_frequency("--mesh-frequency", args.mesh_frequency)
     opts = options_from(args)
     check_outputs(args)

@@ -35,7 +35,8 @@ from . import noop
 from .lyapunov import benettin_qr, benettin_tangent
 from .codes import N_COUNTERS, step_control
 from .gear_signatures import (INTEGRATE_RETURN, _benettin_types, _probe_values,  # noqa: F401
-                              _ready_types, _tangent_kernel_types, integrator_type,
+                              _ready_types, _tangent_kernel_types, _transition_types,
+                              integrator_type,
                               pair_signatures, sample_kernel_types, system_signatures)
 from .pairs import PAIR_MODULES
 from .rk import integrate
@@ -167,7 +168,7 @@ def _lyapunov_kernels(kind, args_type, ready, kernel, columns=1):
 #: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
 DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov", "mesh_quantities"})
 #: Every name :func:`compile_while_waiting` takes.
-COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum", "event_values"}
+COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum", "event_values", "transition"}
 _COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 
 
@@ -180,7 +181,9 @@ def compile_while_waiting(*kernels: str) -> None:
     deflections and forces of every simulation's samples) by default;
     ``"lyapunov_spectrum"`` the kernel of several exponents (with
     ``"jacobian_product"``: ``gearbif lyapunov``); ``"event_values"`` the
-    grazing search's (continuation). A command passes what it calls, so that its
+    grazing search's (continuation); ``"transition"`` the transition path's loop
+    (:func:`gearbif.kernels.transition.transition_run`; its tables need
+    ``"jacobian_product"``). A command passes what it calls, so that its
     own cold start is not lengthened by kernels it never calls.
     """
     unknown = set(kernels) - COLD_EXTRAS
@@ -213,6 +216,8 @@ def _cold_kernels(args, args_type, ready, columns, method, lyapunov):
         jobs += _lyapunov_kernels(kind, args_type, ready, "matrix", 2)
     if "jacobian_product" in _COLD_EXTRAS:
         jobs.append((kind.jvp, system_signatures(args_type)[1].args))
+    if "transition" in _COLD_EXTRAS and kind is gk.FULL:
+        jobs.append((transition_run, _transition_types(ready)))
     unique, seen = [], set()
     for d, t in jobs:
         if (d, t) not in seen:
@@ -233,7 +238,7 @@ COMPILE_SECONDS = {
     "mesh_quantities_full": 0.6, "mesh_quantities_condensed": 0.6, "events_full": 0.5,
     "events_condensed": 0.5, "dense_coeffs": 0.4, "event_grad_full": 0.35,
     "event_grad_condensed": 0.35, "event_values_full": 0.2, "event_values_condensed": 0.2,
-    "gear_on_event": 0.1, "no_jvp": 0.08,
+    "gear_on_event": 0.1, "no_jvp": 0.08, "transition_run": 2.5,
 }
 
 

@@ -88,6 +88,18 @@ def _tangent_kernel_types(ready_types):
     return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
 
 
+def _transition_types(ready_types):
+    """Argument types of :func:`gearbif.kernels.transition.transition_run`'s call, from the
+    integrator's (as :func:`_tangent_kernel_types`)."""
+    ctrl = ready_types[6 + 5]
+    _b1 = types.boolean[::1]
+    _b2 = types.boolean[:, ::1]
+    _t4 = types.float64[:, :, :, ::1]
+    own = (_t4, _t3, _b2, _m_i, _i8, _v, _iv, _f8, _f8, _i8, _v, _i8, _m, _m_i, _f8, ctrl,
+           _iv, _b1, _v, _iv, _iv, _i8, _i8, _iv, _i8, _iv)
+    return (integrator_type(ready_types),) + ready_types[:6] + own + ready_types[-1:]
+
+
 def sample_kernel_types(args_type):
     """Argument types of ``mesh_quantities`` and ``event_values`` (:mod:`gearbif.kernels.gear`)
     as :func:`gearbif.integrate.simulate.mesh_quantities` and the grazing search call them."""
