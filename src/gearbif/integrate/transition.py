@@ -91,9 +91,6 @@ class TransitionStats:
     fallback_intervals: int = 0
     fallback_steps: int = 0
 
-    def as_dict(self) -> dict:
-        return dict(self.__dict__)
-
     def counters(self, grid: int) -> dict:
         """The run counters a simulation result records (beside the integrator's)."""
         return {"grid_points_per_period": grid, "grid_steps": self.grid_steps,
@@ -265,7 +262,8 @@ class TransitionFlow:
                 self.state_index(mode)
             elif reason == RUN_NO_TABLE:
                 # this entry and the next few of the state: a run that is in a contact
-                # state at one phase goes on to the next (a return here costs 0.1-0.3 ms)
+                # state at one phase goes on to the next, and each return here types the
+                # loop's arguments again
                 s = self.state_index(mode)
                 j = int(round(tau * G))
                 for k in range(j, j + FILL_AHEAD):

@@ -24,8 +24,8 @@ found there. It returns to its caller only to have a table entry computed
 import numpy as np
 
 from .caching import cached_kernel
-from .codes import C_NSTEP, STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_TERMINAL_EVENT, \
-    StepControl, internal
+from .codes import C_NSTEP, STATUS_DIVERGED, STATUS_EVENT_OVERFLOW, STATUS_OK, \
+    STATUS_TERMINAL_EVENT, StepControl, internal
 from .events import RATE_EPS, dip_suspected
 from .gear_full import _events_full
 from .stages import copy_into
@@ -99,7 +99,7 @@ def _screened(g, g_new, r, r_new, h):
 def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
                    Phi, p, built, keys, n_keys, y, mode, tau, tau1, grid,
                    t_out, i_out, y_out, mode_out, y_bound,
-                   ctrl, ev_direction, ev_terminal, ev_t, ev_index, ev_sign, n_logged,
+                   ctrl, ev_direction, every_terminal, ev_t, ev_index, ev_sign, n_logged,
                    max_events, counters, steps0, stats, pair):
     """Advance (tau, y, mode) to tau1 on the tables, integrating where they cannot be used.
 
@@ -117,8 +117,8 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
     y_bound : largest |y_i| that is not a divergence.
     ctrl : the integrator's settings (its h0 is replaced by the last integrated
         sub-interval's mean step; max_steps bounds its steps since ``steps0``).
-    ev_direction, ev_terminal : the integrator's event settings (all events
-        terminal: used once the log is full).
+    ev_direction : the integrator's event directions; every_terminal: all events
+        terminal (the setting once the log is full: the next event ends the run).
     ev_t, ev_index, ev_sign : the event log (capacity max_events, at least 1),
         filled up to n_logged; max_events 0 logs nothing.
     stats : (2,) int64, accumulated: grid steps, integrated sub-intervals.
@@ -144,7 +144,6 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
     no_v = np.empty((n2, 0))
     no_term = np.zeros(nev, dtype=np.bool_)
     n_out = t_out.shape[0]
-    status = 0
     h_last = ctrl.h0
     j_end = int(np.floor(tau1 * grid + 1e-9))
     while True:
@@ -161,13 +160,13 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
                 copy_into(mode, mode_out[i_out])
                 i_out += 1
             if tau1 <= j * h + 1e-12:
-                return tau1, i_out, n_logged, RUN_DONE, status, h_last
+                return tau1, i_out, n_logged, RUN_DONE, STATUS_OK, h_last
             t_b = tau1
             last = True
         else:
             s = _state_index(keys, n_keys, mode)
             if s < 0:
-                return tau, i_out, n_logged, RUN_NEW_STATE, status, h_last
+                return tau, i_out, n_logged, RUN_NEW_STATE, STATUS_OK, h_last
             event_values_and_rates(tau, y, mode, args, eps, g, r, ytmp, gtmp)
             stop = False
             while j < j_end:
@@ -179,7 +178,7 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
                     break                       # a sample inside: integrate this one
                 jj = j % grid
                 if not built[s, jj]:
-                    return j * h, i_out, n_logged, RUN_NO_TABLE, status, h_last
+                    return j * h, i_out, n_logged, RUN_NO_TABLE, STATUS_OK, h_last
                 _propagate(Phi[s, jj], p[s, jj], y, ynew)
                 event_values_and_rates((j + 1) * h, ynew, mode, args, eps, g_new, r_new, ytmp,
                                        gtmp)
@@ -218,7 +217,7 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
         t_end, y_end, st, n_log = integrate(
             rhs, jvp, events, event_grad, on_event, args, tau, t_b, y, mode, no_v, run_ctrl,
             t_out[i_out:k1], y_out[i_out:k1], mode_out[i_out:k1], ev_direction,
-            ev_terminal if full else no_term,
+            every_terminal if full else no_term,
             ev_t[a:b], ev_index[a:b], ev_sign[a:b], counters, pair)
         if full and st == STATUS_TERMINAL_EVENT:
             st = STATUS_EVENT_OVERFLOW
@@ -232,4 +231,4 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
         i_out = k1
         tau = t_b
         if last:
-            return tau1, i_out, n_logged, RUN_DONE, status, h_last
+            return tau1, i_out, n_logged, RUN_DONE, STATUS_OK, h_last
