@@ -114,7 +114,9 @@ class SimulationOptions:
         over a grid of the mesh period, exact for the stiff bearing and ring
         modes, with dop853 at ``rtol`` over every sub-interval where the contact
         state may change, :mod:`gearbif.integrate.transition`; for long runs:
-        its tables cost about as much as 100-200 periods of dop853); or a
+        its tables cost about as much as 100-200 periods of dop853 when the
+        run stays in a few contact states, more on a chaotic attractor that
+        visits many); or a
         scipy ``solve_ivp`` method name (``"Radau"``, ``"LSODA"``, ``"RK45"``,
         ``"DOP853"``, ``"BDF"``) as a cross-check.
     max_steps : int
