@@ -46,6 +46,7 @@ from ..kernels import codes as rk
 from ..kernels.codes import step_control
 from ..kernels.gear_integrate import integrate_gear, transition_pointers, transition_run_gear
 from ..kernels.transition import RUN_NEW_STATE, RUN_NO_TABLE
+from ..model.case import CaseError
 from .flow import FlowResult, default_atol, divergence_bound, initial_mode
 
 #: default tolerance of the transition tables (DOP853 with the matrix columns controlled)
@@ -89,7 +90,6 @@ class TransitionStats:
     table_seconds: float = 0.0
     grid_steps: int = 0
     fallback_intervals: int = 0
-    fallback_steps: int = 0
 
     def counters(self, grid: int) -> dict:
         """The run counters a simulation result records (beside the integrator's)."""
@@ -137,8 +137,8 @@ class TransitionFlow:
 
     def __post_init__(self):
         if getattr(self.model, "condensation", None) is not None:
-            raise ValueError("method: 'transition' needs a model without condensed coordinates "
-                             "(condense_above_hz unset)")
+            raise CaseError("options.method: 'transition' needs a model without condensed "
+                            "coordinates (leave condense_above_hz unset)")
         if int(self.grid) < 1:
             raise ValueError(f"grid: must be a positive number of points, got {self.grid}")
         self.grid = int(self.grid)
@@ -273,7 +273,6 @@ class TransitionFlow:
                 break
         self.stats.grid_steps += int(stats[0])
         self.stats.fallback_intervals += int(stats[1])
-        self.stats.fallback_steps += int(cnt[rk.C_NSTEP]) - steps0
         return FlowResult(tau, y, mode, None, y_out, mode_out, ev_log[0][:n_logged].copy(),
                           ev_log[1][:n_logged].copy(), ev_log[2][:n_logged].copy(), status, cnt)
 
@@ -286,10 +285,5 @@ def table_rtol_for(rtol: float) -> float:
 def simulation_flow(model, mesh_frequency_hz: float, args, rtol: float,
                     samples_per_period: int) -> TransitionFlow:
     """The flow of one :func:`gearbif.integrate.simulate.simulate` run: samples on its grid."""
-    from ..model.case import CaseError
-
-    if getattr(model, "condensation", None) is not None:
-        raise CaseError("options.method: 'transition' needs a model without condensed "
-                        "coordinates (leave condense_above_hz unset)")
     return TransitionFlow(model, args, grid_points(mesh_frequency_hz, samples_per_period),
                           table_rtol=table_rtol_for(rtol))
