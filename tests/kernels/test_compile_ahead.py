@@ -281,7 +281,7 @@ def test_a_cold_start_hands_the_integrator_over_once(monkeypatch, rot_model):
 def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
     # the default is what the verdicts need; a command run in this process (the CLI
     # tests) may have chosen otherwise since
-    assert gi.DEFAULT_COLD_EXTRAS == {"jacobian_product", "lyapunov", "mesh_quantities"}
+    assert gi.DEFAULT_COLD_EXTRAS == {"monodromy_product", "lyapunov", "mesh_quantities"}
     saved = set(gi._COLD_EXTRAS)
     try:
         gi.compile_while_waiting("jacobian_product")
@@ -296,6 +296,16 @@ def test_what_a_cold_start_compiles_while_waiting_is_chosen_by_name():
         gi.compile_while_waiting(*saved)
 
 
+def _integrator_types(model, args):
+    """The integrator's argument types for ``args`` as a cold start declares them."""
+    n = 2 * model.n
+    values = gi._probe_values(np.empty(n), np.ones(model.n_mesh, dtype=np.int64),
+                              rk.step_control("dop853", 1e-8, 1e-14, n),
+                              np.zeros(2 * model.n_mesh, dtype=np.int64),
+                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
+    return gi._ready_types(args, values)
+
+
 @pytest.mark.parametrize("case", ["masoumi2015-rotational", "masoumi2015-translational"])
 def test_every_kernel_of_a_cold_start_can_be_handed_over(case):
     """A kernel the helper cannot find would always be compiled here: the list scheduling
@@ -304,12 +314,7 @@ def test_every_kernel_of_a_cold_start_can_be_handed_over(case):
 
     model = build_model(load_case(case))
     args = model.args(1800.0, model.case.sun_torque)
-    n = 2 * model.n
-    values = gi._probe_values(np.empty(n), np.ones(model.n_mesh, dtype=np.int64),
-                              rk.step_control("dop853", 1e-8, 1e-14, n),
-                              np.zeros(2 * model.n_mesh, dtype=np.int64),
-                              np.zeros(rk.N_COUNTERS, dtype=np.int64))
-    ready = gi._ready_types(args, values)
+    ready = _integrator_types(model, args)
     saved = set(gi._COLD_EXTRAS)
     try:
         gi.compile_while_waiting(*gi.COLD_EXTRAS)
@@ -386,3 +391,28 @@ def test_the_transition_loop_compiled_ahead_is_the_one_called():
                               np.zeros(rk.N_COUNTERS, dtype=np.int64))
     declared = gi._transition_types(gi._ready_types(args, values))
     assert [sig for sig in transition_run.overloads if sig[0] == declared[0]] == [declared]
+
+
+@pytest.mark.parametrize("condensed", [False, True])
+def test_the_monodromy_product_compiled_ahead_is_the_one_monodromies_take(condensed):
+    """``"monodromy_product"`` compiles the modal product for a full model with the basis
+    (what a monodromy then calls, :func:`gearbif.integrate.flow.gear_flow`) and the
+    physical one for a condensed model, with the signature of the integrator's callables."""
+    from gearbif.kernels.codes import METHOD_CODES
+    from gearbif.kernels.gear_signatures import system_signatures
+
+    case = load_case("masoumi2015-translational")
+    model = build_model(case.with_(condense_above_hz=1e5) if condensed else case)
+    args = model.args(3000.0, model.case.sun_torque)
+    ready = _integrator_types(model, args)
+    saved = set(gi._COLD_EXTRAS)
+    try:
+        gi.compile_while_waiting("monodromy_product")
+        jobs = gi._cold_kernels(args, typeof(args), ready, 0, METHOD_CODES["dop853"], None)
+    finally:
+        gi.compile_while_waiting(*saved)
+    products = {d for d, _ in jobs if d.py_func.__name__.startswith("jvp")}
+    assert gi.monodromy_in_modal(args) is (not condensed)
+    assert products == ({gk.jvp_condensed} if condensed else {gk.jvp_modal_full})
+    signature = system_signatures(typeof(args))[1].args
+    assert all(t == signature for d, t in jobs if d in products)

@@ -247,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
     from gearbif.model.gear_model import build_model
 
     # shooting's monodromies, the orbits' samples and the grazing search; no Lyapunov kernel
-    compile_while_waiting("jacobian_product", "mesh_quantities", "event_values")
+    compile_while_waiting("monodromy_product", "mesh_quantities", "event_values")
 
     _check(args)
     case = with_condensation(load_case(args.case), args)

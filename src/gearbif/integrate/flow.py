@@ -14,7 +14,8 @@ import numpy as np
 from ..kernels import codes as rk
 from ..kernels import gear as gk
 from ..kernels.codes import METHOD_CODES, step_control
-from ..kernels.gear_integrate import integrate_gear, integrator_ahead
+from ..kernels.gear_integrate import integrate_gear, integrator_ahead, monodromy_in_modal
+from ..model.variational_basis import from_modal, to_modal
 
 STATUS_TEXT = {
     rk.STATUS_OK: "ok",
@@ -33,6 +34,10 @@ KERNEL_METHODS = tuple(METHOD_CODES)
 #: deflection plus the largest half backlash) has diverged: no gear survives
 #: deflections of metres (the bound is ~10 m for the paper's cases)
 DIVERGENCE_FACTOR = 1e6
+
+
+#: coordinates of the variational matrix inside the integrator (``gear_flow(var_basis=...)``)
+VAR_BASES = ("auto", "modal", "physical")
 
 
 def check_method(method: str) -> str:
@@ -116,7 +121,8 @@ def initial_mode(model, args, tau0: float, y0: np.ndarray) -> np.ndarray:
 
 def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
               tau_out=None, max_steps=100_000_000, max_events=100_000, h0=0.0,
-              counters=None, var_error=False, method="dop853") -> FlowResult:
+              counters=None, var_error=False, method="dop853",
+              var_basis="auto") -> FlowResult:
     """Integrate the gear model from tau0 to tau1 (mesh cycles).
 
     Parameters
@@ -133,6 +139,16 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
     method : ``"dp5"`` (Dormand-Prince 5(4)) or ``"dop853"`` (Dormand-Prince 8(5,3),
         the default: 3-4x fewer evaluations at tight tolerances); both run on the
         one driver :func:`gearbif.kernels.rk.integrate`.
+    var_basis : {"auto", "modal", "physical"}
+        Coordinates V is integrated in (it is given and returned in the state's).
+        ``"modal"``: ``W = T^{-1} V`` in the modes of the mean-stiffness model,
+        whose Jacobian product costs about 0.6 of the physical one
+        (:mod:`gearbif.model.variational_basis`); on the same steps the result
+        is the physical one up to rounding, and only models whose field is
+        continuous across events have the basis. ``"auto"`` (default): modal
+        for two or more columns where the model has the basis and V is not in
+        the step-size control (``var_error``: its error norm would be measured
+        in the other coordinates), else physical.
 
     A state beyond :func:`divergence_bound` ends the run with status ``diverged``.
     """
@@ -145,6 +161,10 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
         mode = np.array(mode0, dtype=np.int64)
     with_var = V0 is not None
     V = np.ascontiguousarray(V0, dtype=float).copy() if with_var else np.empty((n2, 0))
+    modal = _modal_variations(args, V, var_basis, var_error)
+    shapes = args[0].modal_shapes
+    if modal:
+        V = to_modal(1.0 / args[0].minv, shapes, V)
     if tau_out is None:
         tau_out = np.empty(0)
     tau_out = np.ascontiguousarray(tau_out, dtype=float)
@@ -158,9 +178,26 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
     ev_s = np.empty(max_events, dtype=np.int64)
     cnt = np.zeros(rk.N_COUNTERS, dtype=np.int64) if counters is None else counters
     ctrl = step_control(method, rtol, atol, n2, h0=h0, max_steps=max_steps,
-                        y_bound=divergence_bound(model), var_error=var_error)
+                        y_bound=divergence_bound(model), var_error=var_error,
+                        continuous_field=modal)
     t_end, y_end, status, n_log = integrate_gear(
         args, float(tau0), float(tau1), y0, mode, V, ctrl, tau_out, y_out, mode_out, ev_dir,
-        ev_term, ev_t, ev_i, ev_s, cnt)
+        ev_term, ev_t, ev_i, ev_s, cnt, modal=modal)
+    if modal:
+        V = from_modal(shapes, V)
     return FlowResult(t_end, y_end, mode, V if with_var else None, y_out, mode_out,
                       ev_t[:n_log].copy(), ev_i[:n_log].copy(), ev_s[:n_log].copy(), status, cnt)
+
+
+def _modal_variations(args, V: np.ndarray, var_basis: str, var_error: bool) -> bool:
+    """Whether :func:`gear_flow` integrates V in modal coordinates (its ``var_basis``)."""
+    if var_basis not in VAR_BASES:
+        raise ValueError(f"var_basis: must be one of {', '.join(VAR_BASES)}, got {var_basis!r}")
+    if var_basis == "physical" or V.shape[1] < 2:
+        return False
+    available = monodromy_in_modal(args)
+    if var_basis == "modal" and not available:
+        raise ValueError("var_basis: 'modal' needs a model without condensed coordinates whose "
+                         "damping its modes diagonalise and without mesh dampers switched "
+                         "by the contact")
+    return available and (var_basis == "modal" or not var_error)

@@ -35,6 +35,12 @@ GearArrays = namedtuple(
         "slow",      # (ns,) int64 coordinates in the kernel state (all n without condensation)
         "fast",      # (nf,) int64 coordinates condensed quasi-statically (not in the state)
         "fpos",      # (n,) int64 position of each coordinate in ``fast``, -1 if not condensed
+        # modal coordinates of the variational equations (gearbif.model.variational_basis;
+        # all empty where that basis does not apply)
+        "modal_shapes",      # (n, n) mass-normalised modes Phi of K_b + sum kbar w w^T
+        "modal_stiffness",   # (n,) Omega^2 [1/s^2]
+        "modal_damping",     # (n,) diag(Phi^T C Phi) [1/s]
+        "modal_mesh",        # (nm, n) rows w_m^T Phi
     ],
 )
 
@@ -47,6 +53,17 @@ def full_scratch_size(nh: int, ns: int, n_mesh: int) -> int:
     field's mesh forces and mesh stiffnesses (one float each per mesh).
     """
     return 2 * nh + max(2 * ns + 1, 2 * n_mesh)
+
+
+def modal_scratch_size(nh: int, ns: int, n_mesh: int) -> int:
+    """Floats of scratch of the modal Jacobian product (:mod:`gearbif.kernels.gear_modal`).
+
+    The harmonics (2 nh), then one row per mesh on up to 2 ns + 1 columns, over
+    the full kernels' region (one kernel uses it at a time). Only a model
+    without condensed coordinates has the modal product, so this never meets
+    the condensation's scratch.
+    """
+    return 2 * nh + n_mesh * (2 * ns + 1)
 
 
 def condensation_scratch_size(n: int, ns: int, nf: int) -> int:

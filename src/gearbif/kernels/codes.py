@@ -55,12 +55,18 @@ METHOD_CODES = {"dp5": METHOD_DP5, "dop853": METHOD_DOP853}
 #:     (``inf``: only non-finite states count as divergence).
 #: var_error : bool, include the variational matrix in the error norm
 #:     (scale rtol (1 + |V|), as CVODES' errconS).
+#: continuous_field : bool, the vector field is continuous across every event in
+#:     exact arithmetic, so the saltation matrix is the identity and is not
+#:     applied (it would otherwise be formed from the rounding-level jump of the
+#:     computed field, in the coordinates of the state). The variational matrix
+#:     may then be carried in other fixed coordinates than the state's
+#:     (:mod:`gearbif.model.variational_basis`).
 StepControl = namedtuple("StepControl", ["method", "rtol", "atol", "h0", "hmax", "max_steps",
-                                         "y_bound", "var_error"])
+                                         "y_bound", "var_error", "continuous_field"])
 
 
 def step_control(method, rtol, atol, n, *, h0=0.0, hmax=0.0, max_steps=100_000_000,
-                 y_bound=np.inf, var_error=False) -> StepControl:
+                 y_bound=np.inf, var_error=False, continuous_field=False) -> StepControl:
     """A :data:`StepControl` with the exact numba types (one compiled signature).
 
     ``method`` is a name (``"dp5"``, ``"dop853"``) or a code; ``atol`` a scalar
@@ -69,4 +75,5 @@ def step_control(method, rtol, atol, n, *, h0=0.0, hmax=0.0, max_steps=100_000_0
     code = METHOD_CODES[method] if isinstance(method, str) else int(method)
     atol_vec = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=np.float64), (n,)))
     return StepControl(np.int64(code), float(rtol), atol_vec.copy(), float(h0), float(hmax),
-                       np.int64(max_steps), float(y_bound), bool(var_error))
+                       np.int64(max_steps), float(y_bound), bool(var_error),
+                       bool(continuous_field))

@@ -35,6 +35,7 @@ import numpy as np
 
 from . import gear_condense as gc
 from . import gear_full as gf
+from . import gear_modal as gm
 from .arrays import GearArrays  # noqa: F401  (re-exported: the kernels' input)
 from .caching import cached_kernel
 from .gear_terms import FAST, TWO_PI, _deflection, _harmonics, _series, _series_dt, dead_zone  # noqa: F401
@@ -71,6 +72,17 @@ def jvp_condensed(t, y, mode, args, V, out):
     """:func:`gear_jvp` of a model with condensed coordinates."""
     G, par, work = args
     gc.jvp_condensed(t, mode, G, par, work, V, out)
+
+
+@cached_kernel(fastmath=FAST)
+def jvp_modal_full(t, y, mode, args, V, out):
+    """J V in the modal coordinates of the variational equations (:mod:`gearbif.kernels.gear_modal`).
+
+    For a model without condensed coordinates whose arrays carry the modal
+    basis (``G.modal_stiffness`` not empty); V and out are in modal coordinates.
+    """
+    G, par, work = args
+    gm._jvp_modal(t, mode, G, par, work, V, out)
 
 
 @cached_kernel(fastmath=FAST)
@@ -300,16 +312,18 @@ def jacobian_of_state(t, y, args, mode, out):
 
 #: The kernels of one kind of model, as :func:`kernels_for` returns them; ``jvp`` takes
 #: any number of columns, ``jvp_one`` exactly one (a tangent vector: faster, and a
-#: kernel of its own so that a command compiles only the product it calls).
+#: kernel of its own so that a command compiles only the product it calls);
+#: ``jvp_modal`` any number of columns in modal coordinates (None: no such basis).
 GearKernels = namedtuple("GearKernels", ["rhs", "jvp", "events", "event_grad", "on_event",
                                          "mode_from_state", "mesh_quantities", "event_values",
-                                         "jvp_one"])
+                                         "jvp_one", "jvp_modal"])
 
 FULL = GearKernels(rhs_full, jvp_full, events_full, event_grad_full, gear_on_event,
-                   mode_from_state_full, mesh_quantities_full, event_values_full, jvp_one_full)
+                   mode_from_state_full, mesh_quantities_full, event_values_full, jvp_one_full,
+                   jvp_modal_full)
 CONDENSED = GearKernels(rhs_condensed, jvp_condensed, events_condensed, event_grad_condensed,
                         gear_on_event, mode_from_state_condensed, mesh_quantities_condensed,
-                        event_values_condensed, jvp_one_condensed)
+                        event_values_condensed, jvp_one_condensed, None)
 
 
 def kernels_for(args) -> GearKernels:

@@ -98,7 +98,7 @@ def _pointers(key, make):
     return hit
 
 
-def gear_callables(args, jvp_columns: int, args_type=None):
+def gear_callables(args, jvp_columns: int, args_type=None, modal: bool = False):
     """(rhs, jvp, events, event_grad, on_event) of the gear for ``args`` as function pointers.
 
     Compiled (or loaded from the cache) on first use per argument type and model
@@ -106,16 +106,28 @@ def gear_callables(args, jvp_columns: int, args_type=None):
     one for ``jvp_columns`` tangent columns: for 0,
     :func:`gearbif.kernels.noop.no_jvp`; for 1, the one-column product
     (``jvp_one``, a Lyapunov run with one vector); for more, the many-column
-    one. ``args_type`` is ``typeof(args)`` when the caller has it.
+    one, or with ``modal`` the product in modal coordinates
+    (:func:`gearbif.kernels.gear.jvp_modal_full`; the variational matrix is then
+    in those coordinates). ``args_type`` is ``typeof(args)`` when the caller has it.
     """
     args_type = typeof(args) if args_type is None else args_type
     kind = gk.kernels_for(args)
     columns = min(int(jvp_columns), 2)
+    modal = _modal_product(kind, columns, modal)
 
     def make():
         return PointerTuple(FunctionPointer(f, s) for f, s in
-                            zip(_gear_system(kind, columns), system_signatures(args_type)))
-    return _pointers(("system", args_type, columns, kind is gk.CONDENSED), make)
+                            zip(_gear_system(kind, columns, modal), system_signatures(args_type)))
+    return _pointers(("system", args_type, columns, kind is gk.CONDENSED, modal), make)
+
+
+def _modal_product(kind, columns: int, modal: bool) -> bool:
+    """Whether the call takes the modal product (many columns, a kind that has one)."""
+    if not modal or columns < 2:
+        return False
+    if kind.jvp_modal is None:
+        raise ValueError("modal Jacobian product: the model condenses coordinates")
+    return True
 
 
 def gear_pair(args, method: int, args_type=None):
@@ -137,9 +149,10 @@ def _system_kernels(fns, args_type):
     return [(f, s.args) for f, s in zip(fns, system_signatures(args_type))]
 
 
-def _gear_system(kind, columns):
-    """The five gear callables of model kind ``kind`` with the product for ``columns``."""
-    jvp = (noop.no_jvp, kind.jvp_one, kind.jvp)[min(int(columns), 2)]
+def _gear_system(kind, columns, modal=False):
+    """The five gear callables of model kind ``kind`` with the product for ``columns``
+    (``modal``: the many-column product in modal coordinates)."""
+    jvp = (noop.no_jvp, kind.jvp_one, kind.jvp_modal if modal else kind.jvp)[min(int(columns), 2)]
     return (kind.rhs, jvp, kind.events, kind.event_grad, kind.on_event)
 
 
@@ -166,19 +179,22 @@ def _lyapunov_kernels(kind, args_type, ready, kernel, columns=1):
 
 #: What a cold first call compiles while the second process compiles the integrator
 #: (:func:`_prepare`) unless :func:`compile_while_waiting` chooses otherwise.
-DEFAULT_COLD_EXTRAS = frozenset({"jacobian_product", "lyapunov", "mesh_quantities"})
+DEFAULT_COLD_EXTRAS = frozenset({"monodromy_product", "lyapunov", "mesh_quantities"})
 #: Every name :func:`compile_while_waiting` takes.
-COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"lyapunov_spectrum", "event_values", "transition"}
+COLD_EXTRAS = DEFAULT_COLD_EXTRAS | {"jacobian_product", "lyapunov_spectrum", "event_values",
+                                     "transition"}
 _COLD_EXTRAS = set(DEFAULT_COLD_EXTRAS)
 
 
 def compile_while_waiting(*kernels: str) -> None:
     """Choose what a cold start compiles while it waits for the integrator (:func:`_prepare`).
 
-    ``"jacobian_product"`` (the many-column product: monodromies of shooting and
-    continuation), ``"lyapunov"`` (the one-vector Lyapunov kernel and its
-    callables: the verdicts' evidence) and ``"mesh_quantities"`` (the mesh
-    deflections and forces of every simulation's samples) by default;
+    ``"monodromy_product"`` (the many-column product the monodromies of
+    shooting and continuation take: in modal coordinates where the model has
+    them, :func:`monodromy_in_modal`), ``"lyapunov"`` (the one-vector Lyapunov
+    kernel and its callables: the verdicts' evidence) and ``"mesh_quantities"``
+    (the mesh deflections and forces of every simulation's samples) by default;
+    ``"jacobian_product"`` the many-column product in the state's coordinates;
     ``"lyapunov_spectrum"`` the kernel of several exponents (with
     ``"jacobian_product"``: ``gearbif lyapunov``); ``"event_values"`` the
     grazing search's (continuation); ``"transition"`` the transition path's loop
@@ -193,13 +209,19 @@ def compile_while_waiting(*kernels: str) -> None:
     _COLD_EXTRAS.update(kernels)
 
 
-def _cold_kernels(args, args_type, ready, columns, method, lyapunov):
+def monodromy_in_modal(args) -> bool:
+    """True when the monodromies of ``args`` take the modal product: a model without
+    condensed coordinates whose arrays carry the basis (:mod:`gearbif.model.variational_basis`)."""
+    return gk.kernels_for(args) is gk.FULL and args[0].modal_stiffness.shape[0] > 0
+
+
+def _cold_kernels(args, args_type, ready, columns, method, lyapunov, modal=False):
     """Every kernel a cold first call compiles, as (dispatcher, argument types), longest
     compile first (:data:`COMPILE_SECONDS`): the call's own callables and pair, and
     :func:`compile_while_waiting`'s choice."""
     kind = gk.kernels_for(args)
     mod = PAIR_MODULES[int(method)]
-    jobs = _system_kernels(_gear_system(kind, columns), args_type)
+    jobs = _system_kernels(_gear_system(kind, columns, modal), args_type)
     jobs += list(zip((mod.step, mod.error_norm, mod.dense_coeffs),
                      (s.args for s in pair_signatures(args_type))))
     samples, events = sample_kernel_types(args_type)
@@ -216,6 +238,9 @@ def _cold_kernels(args, args_type, ready, columns, method, lyapunov):
         jobs += _lyapunov_kernels(kind, args_type, ready, "matrix", 2)
     if "jacobian_product" in _COLD_EXTRAS:
         jobs.append((kind.jvp, system_signatures(args_type)[1].args))
+    if "monodromy_product" in _COLD_EXTRAS:
+        product = kind.jvp_modal if monodromy_in_modal(args) else kind.jvp
+        jobs.append((product, system_signatures(args_type)[1].args))
     if "transition" in _COLD_EXTRAS and kind is gk.FULL:
         jobs.append((transition_run, _transition_types(ready)))
     unique, seen = [], set()
@@ -235,6 +260,7 @@ COMPILE_SECONDS = {
     "benettin_qr": 2.7, "step": 1.9, "rhs_tangent_full": 1.9, "jvp_full": 1.6,
     "jvp_condensed": 1.6, "rhs_full": 1.1, "rhs_condensed": 1.1, "on_event_tangent_full": 1.1,
     "benettin_tangent": 0.9, "error_norm": 0.9, "jvp_one_full": 0.7, "jvp_one_condensed": 0.7,
+    "jvp_modal_full": 0.7,
     "mesh_quantities_full": 0.6, "mesh_quantities_condensed": 0.6, "events_full": 0.5,
     "events_condensed": 0.5, "dense_coeffs": 0.4, "event_grad_full": 0.35,
     "event_grad_condensed": 0.35, "event_values_full": 0.2, "event_values_condensed": 0.2,
@@ -242,7 +268,7 @@ COMPILE_SECONDS = {
 }
 
 
-def _prepare(args, jvp_columns, method, arg_values, lyapunov=None):
+def _prepare(args, jvp_columns, method, arg_values, lyapunov=None, modal=False):
     """The gear callables and pair of a call, the integrator compiled ahead when cold.
 
     On the first call of a process for these types, the integrator is handed to
@@ -263,23 +289,24 @@ def _prepare(args, jvp_columns, method, arg_values, lyapunov=None):
     """
     args_type = typeof(args)
     columns = min(int(jvp_columns), 2)
-    key = (args_type, columns, gk.kernels_for(args) is gk.CONDENSED, int(method))
+    modal = _modal_product(gk.kernels_for(args), columns, modal)
+    key = (args_type, columns, gk.kernels_for(args) is gk.CONDENSED, int(method), modal)
     if key not in _PREPARED:
         ready = _ready_types(args, arg_values)
         ahead = _AHEAD.pop(ready, None) or compile_ahead.start(integrate, ready)
         try:
             if ahead.process is not None:
                 compile_ahead.compile_shared(
-                    _cold_kernels(args, args_type, ready, columns, method, lyapunov),
+                    _cold_kernels(args, args_type, ready, columns, method, lyapunov, modal),
                     ahead.helper)
-            gear_callables(args, columns, args_type)
+            gear_callables(args, columns, args_type, modal)
             gear_pair(args, method, args_type)
         except BaseException:
             ahead.cancel()
             raise
         ahead.finish()
         _PREPARED.add(key)
-    return gear_callables(args, columns, args_type), gear_pair(args, method, args_type)
+    return gear_callables(args, columns, args_type, modal), gear_pair(args, method, args_type)
 
 
 _AHEAD = {}     # integrator types -> AheadCompilation handed over by integrator_ahead
@@ -322,16 +349,19 @@ def integrator_ahead(args, n_state: int, n_mesh: int) -> bool:
 
 
 def integrate_gear(args, t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction,
-                   ev_terminal, ev_t, ev_index, ev_sign, counters):
+                   ev_terminal, ev_t, ev_index, ev_sign, counters, modal=False):
     """:func:`gearbif.kernels.rk.integrate` on the gear callables (compiled and cached once).
 
     ``args = GearArgs(record, par, work)`` (:meth:`gearbif.model.gear_model.GearModel.args`);
     time in mesh cycles tau, state ``[z, dz/dtau]``, ``mode`` the contact states;
     ``ctrl`` a :data:`gearbif.kernels.codes.StepControl` (method, tolerances, limits).
+    ``modal``: V (two or more columns) is in the modal coordinates of
+    :mod:`gearbif.model.variational_basis` and takes their product; the caller
+    transforms it and sets ``ctrl.continuous_field``.
     """
     values = (t0, t1, y0, mode, V, ctrl, t_out, y_out, mode_out, ev_direction, ev_terminal,
               ev_t, ev_index, ev_sign, counters)
-    system, pair = _prepare(args, V.shape[1], ctrl.method, values)
+    system, pair = _prepare(args, V.shape[1], ctrl.method, values, modal=modal)
     return integrate(*system, args, *values, pair)
 
 

@@ -1,6 +1,6 @@
 """The gear arrays as one numba StructRef: what the kernels receive as ``args[0]``.
 
-A :data:`~gearbif.kernels.arrays.GearArrays` named tuple holds twenty-three arrays.
+A :data:`~gearbif.kernels.arrays.GearArrays` named tuple holds twenty-seven arrays.
 numba passes a tuple to a compiled function as its flattened members: every
 call of the vector field, its Jacobian product or the event functions inside the
 integrator would copy about 170 machine words (pointer, shape and strides of
@@ -73,7 +73,8 @@ def _new_struct(G):
     """The record with the arrays of the named tuple G (no copies)."""
     return GearArraysStruct(G.minv, G.kb, G.kb_ptr, G.kb_col, G.kb_val, G.c, G.f0, G.ft,
                             G.t_ref, G.idx, G.w, G.dref, G.b, G.kbar, G.kc, G.ks, G.ebar,
-                            G.ec, G.es, G.cswitch, G.slow, G.fast, G.fpos)
+                            G.ec, G.es, G.cswitch, G.slow, G.fast, G.fpos, G.modal_shapes,
+                            G.modal_stiffness, G.modal_damping, G.modal_mesh)
 
 
 _STRUCTS = OrderedDict()          # id(arrays) -> (arrays, record), the most recent last

@@ -33,7 +33,8 @@ fires at once (simultaneous crossings are the rule for in-phase planets).
 
 Variational equations V' = J V (monodromy matrix, Lyapunov vectors) are carried
 along when ``V`` has m > 0 columns, with the saltation matrix applied at every
-event where the vector field jumps.
+event where the vector field jumps (unless ``ctrl.continuous_field`` says that
+it never does).
 
 Only the first ``len(ctrl.atol)`` entries of the state are under step-size
 control and the divergence check; entries beyond them are carried along on the
@@ -387,7 +388,7 @@ def integrate(rhs, jvp, events, event_grad, on_event, args, t0, t1, y0, mode, V,
                         counters[C_NDIP] += 1
                     if ev_terminal[i]:
                         terminal = True
-                    if with_var:
+                    if with_var and not ctrl.continuous_field:
                         changed = False
                         for q in range(mode.shape[0]):
                             if mode[q] != mode_old[q]:

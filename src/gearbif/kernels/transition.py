@@ -209,7 +209,8 @@ def transition_run(integrate, rhs, jvp, events, event_grad, on_event, args,
                 k1 += 1
         left = ctrl.max_steps - (counters[C_NSTEP] - steps0)
         run_ctrl = StepControl(ctrl.method, ctrl.rtol, ctrl.atol, h_last, ctrl.hmax,
-                               max(left, 0), ctrl.y_bound, ctrl.var_error)
+                               max(left, 0), ctrl.y_bound, ctrl.var_error,
+                               ctrl.continuous_field)
         full = 0 < max_events <= n_logged
         a = 0 if full else n_logged
         b = _OVERFLOW_SLOT if full else max_events

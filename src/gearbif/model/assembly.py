@@ -21,6 +21,7 @@ import numpy as np
 
 from ..kernels.arrays import GearArrays
 from .case import AXES, Case, CaseError
+from .variational_basis import modal_product_arrays
 
 SWITCHING = "contact"
 
@@ -225,6 +226,9 @@ def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: 
     kb = np.ascontiguousarray(lin.k_bearing)
     rows, cols = np.nonzero(kb)
     kb_ptr = np.searchsorted(rows, np.arange(lin.n + 1)).astype(np.int64)
+    kbar = np.array([mi.mean_stiffness for mi in lin.meshes])
+    shapes, stiffness, modal_c, modal_w = modal_product_arrays(
+        lin.mass, kb, lin.w, kbar, damping_always, damping_switch, bool(fast.size))
     return GearArrays(
         minv=1.0 / lin.mass,
         kb=kb,
@@ -239,7 +243,7 @@ def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: 
         w=w6,
         dref=lin.w @ q_ref,
         b=np.array([mi.half_backlash for mi in lin.meshes]),
-        kbar=np.array([mi.mean_stiffness for mi in lin.meshes]),
+        kbar=kbar,
         kc=kc,
         ks=ks,
         ebar=ebar,
@@ -249,6 +253,10 @@ def kernel_arrays(lin: LinearModel, damping_always: np.ndarray, damping_switch: 
         slow=np.array([i for i in range(n) if i not in fast], dtype=np.int64),
         fast=fast,
         fpos=fpos,
+        modal_shapes=shapes,
+        modal_stiffness=stiffness,
+        modal_damping=modal_c,
+        modal_mesh=modal_w,
     )
 
 

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kernels.arrays import GearArrays, condensation_scratch_size, full_scratch_size
+from ..kernels.arrays import (GearArrays, condensation_scratch_size, full_scratch_size,
+                              modal_scratch_size)
 from . import limits
 from .assembly import LinearModel, kernel_arrays, linear_model, torque_direction
 from .case import Case, CaseError
@@ -229,7 +230,7 @@ class GearModel:
 
         ``arrays`` is the kernels' record of the :data:`GearArrays`
         (:func:`gearbif.kernels.gear_struct.gear_struct`: one pointer per kernel
-        call instead of twenty-three arrays; its attributes read as the named tuple's).
+        call instead of twenty-seven arrays; its attributes read as the named tuple's).
         With a load-dependent stiffness the arrays hold the stiffness and the
         damping at ``torque`` (same reference state q_ref); see :meth:`at_torque`.
         """
@@ -243,7 +244,10 @@ class GearModel:
         # condensed coordinates (gearbif.kernels.gear_condense)
         extra = condensation_scratch_size(self.lin.n, self.n, len(self.condensed_indices))
         full = full_scratch_size(nh, self.n, arrays.kbar.shape[0])
-        return GearArgs(gear_struct(arrays), par, np.zeros(full + extra))
+        size = full + extra
+        if arrays.modal_stiffness.size:     # the modal product's rows (no condensation then)
+            size = max(size, modal_scratch_size(nh, self.n, arrays.kbar.shape[0]))
+        return GearArgs(gear_struct(arrays), par, np.zeros(size))
 
     def to_kernel_state(self, q: np.ndarray, v: np.ndarray, mesh_frequency_hz: float,
                         name: str = "initial_state") -> np.ndarray:

@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..integrate.flow import default_atol, gear_flow, initial_mode, static_deflection
+from ..integrate.flow import VAR_BASES, default_atol, gear_flow, initial_mode, static_deflection
 from ..integrate.generic import ode_flow
 from ..kernels import rk
 from ..model.case import CaseError
@@ -224,6 +224,12 @@ class GearFlowMap(FlowMap):
         in order); otherwise (a grazing decided differently) the monodromy
         is recomputed on the joint pass at ``rtol``
         (``counters.monodromy_fallbacks``).
+    var_basis : {"auto", "modal", "physical"}
+        Coordinates the monodromy's columns are integrated in
+        (:func:`gearbif.integrate.flow.gear_flow`): by default the modes of
+        the mean-stiffness model where the model has them (a Jacobian product
+        about 0.6 times as costly, the same monodromy up to rounding);
+        ``"physical"`` the state's coordinates, as before.
 
     Notes
     -----
@@ -237,7 +243,7 @@ class GearFlowMap(FlowMap):
     def __init__(self, model, period_k: int = 1, parameter: str = "mesh_frequency",
                  fixed: dict | None = None, *, rtol: float = 1e-10, atol: float | None = None,
                  max_steps: int = 10_000_000, max_events: int = 100_000,
-                 monodromy_rtol: float | None = None):
+                 monodromy_rtol: float | None = None, var_basis: str = "auto"):
         super().__init__()
         if not isinstance(period_k, (int, np.integer)) or isinstance(period_k, bool) or period_k < 1:
             raise CaseError(f"period: must be a positive integer number of mesh periods, got {period_k!r}")
@@ -268,6 +274,14 @@ class GearFlowMap(FlowMap):
                 raise CaseError(f"monodromy_rtol: must be >= rtol ({rtol:g}), got "
                                 f"{monodromy_rtol:g}")
         self.monodromy_rtol = None if monodromy_rtol is None else float(monodromy_rtol)
+        if var_basis not in VAR_BASES:
+            raise CaseError(f"var_basis: must be one of {', '.join(VAR_BASES)}, got "
+                            f"{var_basis!r}")
+        if var_basis == "modal" and model.arrays.modal_stiffness.size == 0:
+            raise CaseError("var_basis: this model has no modal basis for the variational "
+                            "equations (condensed coordinates, mesh dampers switched by the "
+                            "contact, or a damping matrix its modes do not diagonalise)")
+        self.var_basis = var_basis
         self._last_plain = None        # (key, x_end, info) of the last pass without monodromy
         self.max_steps = int(max_steps)
         self.max_events = int(max_events)
@@ -338,7 +352,8 @@ class GearFlowMap(FlowMap):
         wall = time.perf_counter()
         fr = gear_flow(self.model, args, x, 0.0, float(self.period_k), rtol=rtol,
                        atol=atol, mode0=mode0, V0=V0, tau_out=tau_out,
-                       max_steps=self.max_steps, max_events=self.max_events, counters=cnt)
+                       max_steps=self.max_steps, max_events=self.max_events, counters=cnt,
+                       var_basis=self.var_basis)
         seconds = time.perf_counter() - wall
         self.counters.add(cnt, with_monodromy, seconds)
         ok = fr.ok and fr.tau_end >= self.period_k - 1e-9 and bool(np.all(np.isfinite(fr.y_end)))
