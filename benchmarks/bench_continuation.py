@@ -16,14 +16,16 @@ Each branch is traced three times in the same run:
 * the **former** path: the monodromy integrated together with the state at
   ``rtol`` (``monodromy_rtol=None``), dF/df by a central difference, tangent
   predictor, derivatives of the last point, regula falsi location, two
-  integrations per grazing-margin evaluation;
+  integrations per grazing-margin evaluation, the monodromy's columns in the
+  state's coordinates (``var_basis="physical"``);
 * the **previous** default: the former with the split monodromy
   (``OrbitContinuationOptions().monodromy_rtol``) and the forward difference;
 * the **default** path: the previous one with the cubic Hermite predictor, the
   derivatives extrapolated to the predicted point, location by inverse
   quadratic interpolation with Hermite guesses, the margins' brackets of the
-  last orbit sampled with the coarse samples, and the monitor's samples
-  integrated with the corrector's last residual.
+  last orbit sampled with the coarse samples, the monitor's samples
+  integrated with the corrector's last residual, and the monodromy's columns
+  in the modal coordinates of the mean-stiffness model (``var_basis="auto"``).
 
 Printed: the speed-ups against both, and the largest relative difference of
 the special points' locations (folds, grazings, ...: matched by kind, mesh and
@@ -108,7 +110,7 @@ def bench(name: str, quick: bool, repeat: int) -> dict:
             f"{opts.dfdp_difference}, predictor {opts.predictor}, extrapolated derivatives "
             f"{opts.extrapolate_derivatives}, location {opts.locate_method}, margin brackets "
             f"reused {opts.reuse_margin_brackets}, monitor with the residual "
-            f"{opts.monitor_with_residual})"}
+            f"{opts.monitor_with_residual}, monodromy columns {opts.var_basis})"}
     return out
 
 

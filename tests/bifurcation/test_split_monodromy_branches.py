@@ -4,10 +4,12 @@ paper cases.
 The default path: split monodromy (``monodromy_rtol=1e-7``), forward difference dF/df,
 cubic Hermite predictor, derivatives extrapolated to the predicted point, location by
 inverse quadratic interpolation with Hermite guesses, grazing-margin brackets of the last
-orbit and the monitor's samples integrated with the corrector's last residual. The former
-path (``REFERENCE_PATHS["former"]``): the monodromy integrated with the state, central
+orbit, the monitor's samples integrated with the corrector's last residual, and the
+monodromy's columns in the modal coordinates of the mean-stiffness model. The former path
+(``REFERENCE_PATHS["former"]``): the monodromy integrated with the state, central
 difference, tangent predictor, the last point's derivatives, regula falsi location, two
-integrations per margin evaluation and one more for the monitor.
+integrations per margin evaluation and one more for the monitor, the monodromy's columns
+in the state's coordinates.
 
 Folds and grazings are located from residuals and orbit samples integrated at ``rtol`` in
 both paths, to the same location tolerance, and a fold's parameter value is stationary in

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import gearbif.integrate.flow as flow
+from gearbif.bifurcation import OrbitContinuationOptions
 from gearbif.model.case import CaseError
 from gearbif.model.casefile import load_case
 from gearbif.model.gear_model import build_model
@@ -96,6 +97,8 @@ def test_bad_bases_are_refused_naming_the_field(rot_model):
                        V0=np.eye(x.size), var_basis="eigen")
     with pytest.raises(CaseError, match="^var_basis: must be one of"):
         GearFlowMap(rot_model, 1, var_basis="eigen")
+    with pytest.raises(CaseError, match="^options.var_basis: must be one of"):
+        OrbitContinuationOptions(var_basis="eigen")
     condensed = build_model(load_case("masoumi2015-translational").with_(condense_above_hz=1e5))
     with pytest.raises(CaseError, match="^var_basis: this model has no modal basis"):
         GearFlowMap(condensed, 1, var_basis="modal")

@@ -53,7 +53,8 @@ class GearOrbitProblem(OrbitProblem):
         self.fixed = {other: float(fixed_value)}
         self.options = options
         flowmap = GearFlowMap(model, period_k, parameter, self.fixed, rtol=options.rtol,
-                              monodromy_rtol=options.monodromy_rtol)
+                              monodromy_rtol=options.monodromy_rtol,
+                              var_basis=options.var_basis)
         super().__init__(flowmap, p_ref, name=f"period-{int(period_k)} gear orbits",
                          residual_with_monodromy=options.jacobian_update == "newton",
                          dfdp_difference=options.dfdp_difference)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..continuation import ContinuationOptions, continuation
+from ..integrate.flow import VAR_BASES
 from ..integrate.simulate import as_model
 from ..model.case import CaseError
 from ..model.limits import check_rtol
@@ -51,14 +52,15 @@ away from a fold (symmetry-breaking pitchfork or transcritical point)."""
 
 _PREVIOUS_PATH = {"predictor": "tangent", "extrapolate_derivatives": False,
                   "locate_method": "regula_falsi", "reuse_margin_brackets": False,
-                  "monitor_with_residual": False}
+                  "monitor_with_residual": False, "var_basis": "physical"}
 REFERENCE_PATHS = {"previous": _PREVIOUS_PATH,
                    "former": {**_PREVIOUS_PATH, "monodromy_rtol": None,
                               "dfdp_difference": "central"}}
 """Options of :class:`OrbitContinuationOptions` that trace a branch the earlier ways, for
 comparisons of speed and results: ``"previous"`` (split monodromy, forward dF/df; tangent
 predictor, the last point's derivatives, regula falsi location, two integrations per
-grazing-margin evaluation and a separate integration of the monitor) and ``"former"``
+grazing-margin evaluation, a separate integration of the monitor, the monodromy's
+columns in the state's coordinates) and ``"former"``
 (the same with the monodromy integrated with the state and a central dF/df)."""
 
 
@@ -78,7 +80,11 @@ class OrbitContinuationOptions:
     multipliers). ``monodromy_rtol``: tolerance of the monodromy pass
     (:class:`~gearbif.periodic.GearFlowMap`; residuals and orbit samples stay
     at ``rtol``); None integrates the monodromy with the state at ``rtol``
-    (one joint pass: slower, kept selectable for comparison).
+    (one joint pass: slower, kept selectable for comparison). ``var_basis``: the
+    coordinates of the monodromy's columns (:class:`~gearbif.periodic.GearFlowMap`):
+    ``"auto"`` (default) the modes of the mean-stiffness model where the model
+    has them (the same monodromy up to rounding, its Jacobian products about 0.6
+    times as costly), ``"physical"`` the state's.
     ``dfdp_difference``: dF/df of the tangent by a ``"forward"`` difference
     (one flow: F at the point is its corrector's last residual) or a
     ``"central"`` one (two flows; the former default). ``predictor``,
@@ -116,6 +122,7 @@ class OrbitContinuationOptions:
     extrapolate_derivatives: bool = True
     reuse_margin_brackets: bool = True
     monitor_with_residual: bool = True
+    var_basis: str = "auto"
 
     def __post_init__(self):
         for name in ("ds", "ds_min", "ds_max", "newton_tol"):
@@ -145,6 +152,9 @@ class OrbitContinuationOptions:
         if self.locate_method not in ("regula_falsi", "interpolation"):
             raise CaseError(f"options.locate_method: must be 'regula_falsi' or 'interpolation', "
                             f"got {self.locate_method!r}")
+        if self.var_basis not in VAR_BASES:
+            raise CaseError(f"options.var_basis: must be one of {', '.join(VAR_BASES)}, got "
+                            f"{self.var_basis!r}")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
         if self.jacobian_update not in ("newton", "chord", "broyden"):
@@ -423,7 +433,8 @@ def continue_orbits(case, p_from: float, p_to: float, *, parameter: str = "mesh_
         start = initial
     else:
         start = gear_periodic_orbit(model, f0, T0, period=period, initial=initial,
-                                    rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol)
+                                    rtol=opts.rtol, monodromy_rtol=opts.monodromy_rtol,
+                                    var_basis=opts.var_basis)
     if not start.converged:
         return _empty_branch(model, prob, f"start orbit not found: {start.status}", wall)
     # the kernel state does not depend on which quantity is the parameter

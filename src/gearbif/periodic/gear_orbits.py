@@ -90,7 +90,8 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
                         period: int = 1, initial=None, *, transient_periods: int | None = None,
                         rtol: float = 1e-10, atol: float | None = None,
                         transient_rtol: float = 1e-8, monodromy_rtol: float | None = None,
-                        options: ShootingOptions | None = None) -> PeriodicOrbit:
+                        options: ShootingOptions | None = None,
+                        var_basis: str = "auto") -> PeriodicOrbit:
     """Periodic orbit of the gear model at one mesh frequency by Newton shooting.
 
     Parameters
@@ -111,7 +112,8 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
         Tolerances of the shooting flow map (atol in metres, default from the
         static deflection); ``transient_rtol`` those of the transient;
         ``monodromy_rtol`` that of the monodromy pass (None: with the state at
-        ``rtol``; see :class:`~gearbif.periodic.GearFlowMap`).
+        ``rtol``; see :class:`~gearbif.periodic.GearFlowMap`), ``var_basis``
+        the coordinates of its columns (the flow map's).
     options : ShootingOptions
         Default: ``ShootingOptions(relaxation_periods=20)`` (a failed line
         search falls back to 20 periods of plain simulation, then Newton
@@ -132,7 +134,7 @@ def gear_periodic_orbit(case_or_model, mesh_frequency_hz: float, torque: float |
     if not isinstance(transient_periods, (int, np.integer)) or transient_periods < 0:
         raise CaseError(f"transient_periods: must be a non-negative integer, got {transient_periods!r}")
     fm = GearFlowMap(model, period, "mesh_frequency", {"torque": T}, rtol=rtol, atol=atol,
-                     monodromy_rtol=monodromy_rtol)
+                     monodromy_rtol=monodromy_rtol, var_basis=var_basis)
     y0, cost = initial_guess(model, mesh_frequency_hz, T, initial, int(transient_periods),
                              transient_rtol, fm.atol * transient_rtol / rtol)
     opts = options if options is not None else ShootingOptions(relaxation_periods=20)
