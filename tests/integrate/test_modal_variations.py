@@ -92,7 +92,7 @@ def test_auto_keeps_the_physical_basis_where_the_modal_one_would_change_the_resu
 def test_bad_bases_are_refused_naming_the_field(rot_model):
     args = rot_model.args(1800.0)
     x = rot_model.equilibrium_state()
-    with pytest.raises(ValueError, match="^var_basis: must be one of"):
+    with pytest.raises(CaseError, match="^var_basis: must be one of"):
         flow.gear_flow(rot_model, args, x, 0.0, 1.0, rtol=1e-8, atol=1e-12,
                        V0=np.eye(x.size), var_basis="eigen")
     with pytest.raises(CaseError, match="^var_basis: must be one of"):
@@ -104,7 +104,7 @@ def test_bad_bases_are_refused_naming_the_field(rot_model):
         GearFlowMap(condensed, 1, var_basis="modal")
     cargs = condensed.args(3000.0)
     y = condensed.equilibrium_state()
-    with pytest.raises(ValueError, match="^var_basis: 'modal' needs a model without condensed"):
+    with pytest.raises(CaseError, match="^var_basis: this model has no modal basis"):
         flow.gear_flow(condensed, cargs, y, 0.0, 0.1, rtol=1e-8, atol=1e-12,
                        V0=np.eye(y.size), var_basis="modal")
     # the default takes the physical product of a condensed model

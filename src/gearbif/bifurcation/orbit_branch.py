@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..continuation import ContinuationOptions, continuation
-from ..integrate.flow import VAR_BASES
+from ..integrate.flow import check_var_basis
 from ..integrate.simulate import as_model
 from ..model.case import CaseError
 from ..model.limits import check_rtol
@@ -152,9 +152,7 @@ class OrbitContinuationOptions:
         if self.locate_method not in ("regula_falsi", "interpolation"):
             raise CaseError(f"options.locate_method: must be 'regula_falsi' or 'interpolation', "
                             f"got {self.locate_method!r}")
-        if self.var_basis not in VAR_BASES:
-            raise CaseError(f"options.var_basis: must be one of {', '.join(VAR_BASES)}, got "
-                            f"{self.var_basis!r}")
+        check_var_basis(self.var_basis, field="options.var_basis")
         if not (0 < self.theta < 1):
             raise CaseError(f"options.theta: must be in (0, 1), got {self.theta!r}")
         if self.jacobian_update not in ("newton", "chord", "broyden"):

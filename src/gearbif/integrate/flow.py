@@ -15,6 +15,7 @@ from ..kernels import codes as rk
 from ..kernels import gear as gk
 from ..kernels.codes import METHOD_CODES, step_control
 from ..kernels.gear_integrate import integrate_gear, integrator_ahead, monodromy_in_modal
+from ..model.case import CaseError
 from ..model.variational_basis import from_modal, to_modal
 
 STATUS_TEXT = {
@@ -38,6 +39,18 @@ DIVERGENCE_FACTOR = 1e6
 
 #: coordinates of the variational matrix inside the integrator (``gear_flow(var_basis=...)``)
 VAR_BASES = ("auto", "modal", "physical")
+
+
+def check_var_basis(var_basis, arrays=None, field: str = "var_basis") -> str:
+    """``var_basis`` if it is one of :data:`VAR_BASES` (and, with the model's ``arrays``,
+    ``"modal"`` only where they carry the basis), else a CaseError naming ``field``."""
+    if var_basis not in VAR_BASES:
+        raise CaseError(f"{field}: must be one of {', '.join(VAR_BASES)}, got {var_basis!r}")
+    if var_basis == "modal" and arrays is not None and arrays.modal_stiffness.shape[0] == 0:
+        raise CaseError(f"{field}: this model has no modal basis for the variational equations "
+                        "(condensed coordinates, mesh dampers switched by the contact, or a "
+                        "damping matrix its modes do not diagonalise)")
+    return var_basis
 
 
 def check_method(method: str) -> str:
@@ -144,8 +157,9 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
         ``"modal"``: ``W = T^{-1} V`` in the modes of the mean-stiffness model,
         whose Jacobian product costs about 0.6 of the physical one
         (:mod:`gearbif.model.variational_basis`); on the same steps the result
-        is the physical one up to rounding, and only models whose field is
-        continuous across events have the basis. ``"auto"`` (default): modal
+        is the physical one up to rounding (with ``var_error`` the error norm is
+        taken in these coordinates), and only models whose field is continuous
+        across events have the basis. ``"auto"`` (default): modal
         for two or more columns where the model has the basis and V is not in
         the step-size control (``var_error``: its error norm would be measured
         in the other coordinates), else physical.
@@ -162,8 +176,8 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
     with_var = V0 is not None
     V = np.ascontiguousarray(V0, dtype=float).copy() if with_var else np.empty((n2, 0))
     modal = _modal_variations(args, V, var_basis, var_error)
-    shapes = args[0].modal_shapes
     if modal:
+        shapes = args[0].modal_shapes
         V = to_modal(1.0 / args[0].minv, shapes, V)
     if tau_out is None:
         tau_out = np.empty(0)
@@ -191,13 +205,7 @@ def gear_flow(model, args, y0, tau0, tau1, *, rtol, atol, mode0=None, V0=None,
 
 def _modal_variations(args, V: np.ndarray, var_basis: str, var_error: bool) -> bool:
     """Whether :func:`gear_flow` integrates V in modal coordinates (its ``var_basis``)."""
-    if var_basis not in VAR_BASES:
-        raise ValueError(f"var_basis: must be one of {', '.join(VAR_BASES)}, got {var_basis!r}")
+    check_var_basis(var_basis, args[0])
     if var_basis == "physical" or V.shape[1] < 2:
         return False
-    available = monodromy_in_modal(args)
-    if var_basis == "modal" and not available:
-        raise ValueError("var_basis: 'modal' needs a model without condensed coordinates whose "
-                         "damping its modes diagonalise and without mesh dampers switched "
-                         "by the contact")
-    return available and (var_basis == "modal" or not var_error)
+    return var_basis == "modal" or (monodromy_in_modal(args) and not var_error)

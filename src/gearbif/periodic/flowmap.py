@@ -41,7 +41,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..integrate.flow import VAR_BASES, default_atol, gear_flow, initial_mode, static_deflection
+from ..integrate.flow import (check_var_basis, default_atol, gear_flow, initial_mode,
+                              static_deflection)
 from ..integrate.generic import ode_flow
 from ..kernels import rk
 from ..model.case import CaseError
@@ -274,14 +275,7 @@ class GearFlowMap(FlowMap):
                 raise CaseError(f"monodromy_rtol: must be >= rtol ({rtol:g}), got "
                                 f"{monodromy_rtol:g}")
         self.monodromy_rtol = None if monodromy_rtol is None else float(monodromy_rtol)
-        if var_basis not in VAR_BASES:
-            raise CaseError(f"var_basis: must be one of {', '.join(VAR_BASES)}, got "
-                            f"{var_basis!r}")
-        if var_basis == "modal" and model.arrays.modal_stiffness.size == 0:
-            raise CaseError("var_basis: this model has no modal basis for the variational "
-                            "equations (condensed coordinates, mesh dampers switched by the "
-                            "contact, or a damping matrix its modes do not diagonalise)")
-        self.var_basis = var_basis
+        self.var_basis = check_var_basis(var_basis, model.arrays)
         self._last_plain = None        # (key, x_end, info) of the last pass without monodromy
         self.max_steps = int(max_steps)
         self.max_events = int(max_events)
