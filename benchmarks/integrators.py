@@ -75,7 +75,8 @@ class Problem:
     def _build(self):
         G = self.model.arrays
         (minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref, b, kbar, kc, ks, ebar,
-         ec, es, cs, slow, fast, fpos) = tuple(np.ascontiguousarray(a) for a in G)
+         ec, es, cs, slow, fast, fpos, m_shapes, m_stiffness, m_damping,
+         m_mesh) = tuple(np.ascontiguousarray(a) for a in G)
         par = self.args[1].copy()
         nh = self.args[2].shape[0]
         nm = self.model.n_mesh
@@ -84,7 +85,8 @@ class Problem:
         @njit
         def rhs_into(t, y, out, work, mode):
             GG = gk.GearArrays(minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref,
-                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos)
+                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos, m_shapes,
+                               m_stiffness, m_damping, m_mesh)
             a = (GG, par, work)
             gk.gear_mode_from_state(t, y, a, mode)
             gk.gear_rhs(t, y, mode, a, out)
@@ -92,7 +94,8 @@ class Problem:
         @njit
         def jac_into(t, y, out, work, mode):
             GG = gk.GearArrays(minv, kb, kb_ptr, kb_col, kb_val, c, f0, ft, t_ref, idx, w, dref,
-                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos)
+                               b, kbar, kc, ks, ebar, ec, es, cs, slow, fast, fpos, m_shapes,
+                               m_stiffness, m_damping, m_mesh)
             a = (GG, par, work)
             gk.gear_mode_from_state(t, y, a, mode)
             gk.gear_jacobian(t, y, mode, a, out)
