@@ -37,7 +37,8 @@ import numpy as np
 import scipy.linalg
 
 #: Largest off-diagonal entry of Phi^T C Phi, relative to its largest entry, that counts
-#: as diagonal (round-off of the paper cases: 4e-16; a bearing damper: order 1).
+#: as diagonal (round-off of the paper cases: 4e-16; the translational case with an 800 N s/m
+#: sun-planet mesh damper acting always: 2.0e-2, with a 2000 N s/m sun bearing damper: 9.3e-3).
 DIAGONAL_RTOL = 1e-12
 
 
